@@ -1,0 +1,5 @@
+import sys
+
+from drivectl.cli import main
+
+sys.exit(main())

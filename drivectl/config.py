@@ -1,0 +1,357 @@
+"""Load and validate drive configs and scenarios once, into frozen dataclasses.
+
+The only module that imports yaml.  Every bad input raises ``ConfigError``
+with one line: ``<file>: <key path>: expected <what>, got <what>``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from drivectl.config_schema import Node
+from drivectl.core.reference import (
+    Constant,
+    Ramp,
+    ReferenceProfile,
+    Segment,
+    Sine,
+    Sines,
+)
+from drivectl.core.zoh import DiscretePlant, ParameterBox, box_from_physical_ranges
+from drivectl.errors import ConfigError
+from drivectl.plant import MotorSegment
+
+ESTIMATOR_KINDS = ("normalized_gradient",)
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorConfig:
+    kind: str
+    gain: float
+    normalization: float
+    dead_zone: float
+    initial: DiscretePlant
+    bounds: ParameterBox
+
+
+@dataclass(frozen=True, slots=True)
+class ControlConfig:
+    torque_limit: float
+    input_delay_samples: int
+    torque_rate_limit_per_s: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class DriveConfig:
+    source: str
+    sample_time_s: float
+    reference_time_constant_s: float
+    estimator: EstimatorConfig
+    control: ControlConfig
+
+
+@dataclass(frozen=True, slots=True)
+class PlantConfig:
+    segments: tuple[MotorSegment, ...]
+    measurement_noise_std: float
+    process_noise_std: float
+    encoder_quantum: float
+    input_delay_samples: int
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    source: str
+    name: str
+    duration_s: float
+    sample_time_s: float
+    seed: int
+    plant: PlantConfig
+    reference: ReferenceProfile
+    settle_time_s: float
+
+    @property
+    def samples(self) -> int:
+        return round(self.duration_s / self.sample_time_s)
+
+
+def read_yaml(path: str | Path) -> Node:
+    """Read one YAML file into a validation node; missing file and syntax errors are one line."""
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(source, "", "a readable YAML file", "no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(source, "", "a readable YAML file", "a directory") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(source, "", "a readable YAML file", type(exc).__name__) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(source, where, "valid YAML", f"a syntax error: {problem}") from None
+    return Node(source, "", data)
+
+
+# ---------------------------------------------------------------- drive config
+
+
+def load_drive_config(path: str | Path) -> DriveConfig:
+    root = read_yaml(path)
+    root.keys(
+        required=("sample_time", "reference_model", "estimator", "control"),
+        optional=(),
+    )
+    sample_time_s = root["sample_time"].number(gt=0.0)
+    rm = root["reference_model"]
+    rm.keys(required=("time_constant",))
+    return DriveConfig(
+        source=root.source,
+        sample_time_s=sample_time_s,
+        reference_time_constant_s=rm["time_constant"].number(gt=0.0),
+        estimator=_estimator(root["estimator"], sample_time_s),
+        control=_control(root["control"]),
+    )
+
+
+def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
+    node.keys(
+        required=("kind", "gain", "normalization", "dead_zone", "initial"),
+        optional=("bounds", "physical_bounds"),
+    )
+    kind = node["kind"].choice(ESTIMATOR_KINDS)
+    box = _bounds(node, sample_time_s)
+    initial_node = node["initial"]
+    initial_node.keys(required=("a", "b", "d"))
+    initial = DiscretePlant(*(initial_node[k].number() for k in ("a", "b", "d")))
+    for key, value, lo, hi in zip(
+        ("a", "b", "d"),
+        initial,
+        (box.a_min, box.b_min, box.d_min),
+        (box.a_max, box.b_max, box.d_max),
+        strict=True,
+    ):
+        if not lo <= value <= hi:
+            raise ConfigError(
+                node.source,
+                initial_node[key].path,
+                f"a value inside the bounds [{lo:.6g}, {hi:.6g}]",
+                f"{value!r}",
+            )
+    return EstimatorConfig(
+        kind=kind,
+        gain=node["gain"].number(gt=0.0, lt=2.0),
+        normalization=node["normalization"].number(gt=0.0),
+        dead_zone=node["dead_zone"].number(ge=0.0),
+        initial=initial,
+        bounds=box,
+    )
+
+
+def _bounds(node: Node, sample_time_s: float) -> ParameterBox:
+    has_discrete = "bounds" in node
+    has_physical = "physical_bounds" in node
+    if has_discrete == has_physical:
+        got = "both" if has_discrete else "neither"
+        raise ConfigError(
+            node.source, node.child_path("bounds"), "exactly one of bounds, physical_bounds", got
+        )
+    if has_discrete:
+        b = node["bounds"]
+        b.keys(required=("a", "b", "d"))
+        a_lo, a_hi = b["a"].interval()
+        b_lo, b_hi = b["b"].interval()
+        d_lo, d_hi = b["d"].interval()
+        if not b_lo > 0.0:
+            raise ConfigError(
+                node.source, b["b"].path, "b_min > 0 (the law divides by b)", f"{b_lo!r}"
+            )
+        return ParameterBox(a_lo, a_hi, b_lo, b_hi, d_lo, d_hi)
+    p = node["physical_bounds"]
+    p.keys(required=("inertia", "viscous_friction", "torque_constant", "load_torque"))
+    inertia = p["inertia"].interval(gt=0.0)
+    friction = p["viscous_friction"].interval(ge=0.0)
+    torque_constant = p["torque_constant"].interval(gt=0.0)
+    load = p["load_torque"].interval()
+    return box_from_physical_ranges(inertia, friction, torque_constant, load, sample_time_s)
+
+
+def _control(node: Node) -> ControlConfig:
+    node.keys(required=("torque_limit", "input_delay_samples"), optional=("torque_rate_limit",))
+    rate = node.get("torque_rate_limit")
+    return ControlConfig(
+        torque_limit=node["torque_limit"].number(gt=0.0),
+        input_delay_samples=node["input_delay_samples"].integer(ge=0, le=16),
+        torque_rate_limit_per_s=None if rate is None or rate.value is None else rate.number(gt=0.0),
+    )
+
+
+# ---------------------------------------------------------------- scenarios
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    root = read_yaml(path)
+    root.keys(
+        required=("name", "duration", "sample_time", "seed", "plant", "reference"),
+        optional=("metrics",),
+    )
+    duration_s = root["duration"].number(gt=0.0)
+    sample_time_s = root["sample_time"].number(gt=0.0)
+    if sample_time_s > duration_s:
+        raise ConfigError(
+            root.source,
+            root["sample_time"].path,
+            f"at most the duration {duration_s!r}",
+            f"{sample_time_s!r}",
+        )
+    settle = 0.0
+    if "metrics" in root:
+        metrics = root["metrics"]
+        metrics.keys(required=(), optional=("settle_time",))
+        if "settle_time" in metrics:
+            settle = metrics["settle_time"].number(ge=0.0, lt=duration_s)
+    return Scenario(
+        source=root.source,
+        name=root["name"].string(),
+        duration_s=duration_s,
+        sample_time_s=sample_time_s,
+        seed=root["seed"].integer(ge=0),
+        plant=_plant(root["plant"]),
+        reference=reference_profile(root["reference"], duration_s),
+        settle_time_s=settle,
+    )
+
+
+def _plant(node: Node) -> PlantConfig:
+    node.keys(
+        required=("segments",),
+        optional=(
+            "measurement_noise_std",
+            "process_noise_std",
+            "encoder_quantum",
+            "input_delay_samples",
+        ),
+    )
+    segments: list[MotorSegment] = []
+    for item in node["segments"].items(min_length=1):
+        item.keys(
+            required=("start", "inertia", "viscous_friction", "torque_constant", "load_torque")
+        )
+        start = item["start"].number(ge=0.0)
+        if not segments and start != 0.0:
+            raise ConfigError(
+                item.source, item["start"].path, "0 for the first segment", repr(start)
+            )
+        if segments and not start > segments[-1].start_s:
+            raise ConfigError(
+                item.source,
+                item["start"].path,
+                f"a start after the previous segment's {segments[-1].start_s!r}",
+                repr(start),
+            )
+        segments.append(
+            MotorSegment(
+                start_s=start,
+                inertia_kg_m2=item["inertia"].number(gt=0.0),
+                viscous_friction_nm_s=item["viscous_friction"].number(ge=0.0),
+                torque_constant_nm=item["torque_constant"].number(gt=0.0),
+                load_torque_nm=item["load_torque"].number(),
+            )
+        )
+
+    def optional_number(key: str) -> float:
+        return node[key].number(ge=0.0) if key in node else 0.0
+
+    return PlantConfig(
+        segments=tuple(segments),
+        measurement_noise_std=optional_number("measurement_noise_std"),
+        process_noise_std=optional_number("process_noise_std"),
+        encoder_quantum=optional_number("encoder_quantum"),
+        input_delay_samples=(
+            node["input_delay_samples"].integer(ge=0, le=16) if "input_delay_samples" in node else 0
+        ),
+    )
+
+
+def reference_profile(node: Node, duration_s: float | None) -> ReferenceProfile:
+    """The scenario's ``reference:`` segment list (also the daemon's profile source)."""
+    items = node.items(min_length=1)
+    segments = []
+    previous_until = 0.0
+    for i, item in enumerate(items):
+        seg = _segment(item, is_last=i == len(items) - 1)
+        if not seg.until_s > previous_until:
+            raise ConfigError(
+                item.source,
+                item.child_path("until"),
+                f"a time after the previous segment's end {previous_until!r}",
+                repr(seg.until_s),
+            )
+        previous_until = seg.until_s
+        segments.append(seg)
+    if duration_s is not None and previous_until < duration_s - 1e-9:
+        raise ConfigError(
+            node.source,
+            items[-1].child_path("until"),
+            f"the last segment to reach the duration {duration_s!r} (or omit until)",
+            repr(previous_until),
+        )
+    return ReferenceProfile(tuple(segments))
+
+
+def _segment(node: Node, *, is_last: bool) -> Segment:
+    shapes = ("constant", "ramp", "offset")
+    node.keys(required=(), optional=("until", "constant", "ramp", "offset", "sines"))
+    present = [k for k in shapes if k in node]
+    if len(present) != 1:
+        raise node.fail(
+            "exactly one of constant, ramp, offset (with sines)",
+            "neither" if not present else "both " + " and ".join(present),
+        )
+    if "until" in node:
+        until = node["until"].number(gt=0.0)
+    elif is_last:
+        until = float("inf")
+    else:
+        raise ConfigError(
+            node.source,
+            node.child_path("until"),
+            "a value (only the last segment may omit it)",
+            "nothing",
+        )
+    kind = present[0]
+    shape: Constant | Ramp | Sines
+    if kind == "constant":
+        shape = Constant(node["constant"].number())
+    elif kind == "ramp":
+        ramp = node["ramp"]
+        if not isinstance(ramp.value, list) or len(ramp.value) != 2:
+            raise ramp.fail("a pair [start_value, end_value]")
+        start = Node(ramp.source, ramp.child_path(0), ramp.value[0]).number()
+        end = Node(ramp.source, ramp.child_path(1), ramp.value[1]).number()
+        if not math.isfinite(until):
+            raise ConfigError(
+                node.source, node.child_path("until"), "an end time for a ramp", "nothing"
+            )
+        shape = Ramp(start, end)
+    else:
+        sines = []
+        if "sines" in node:
+            for s in node["sines"].items(min_length=1):
+                s.keys(required=("amplitude", "frequency_hz"), optional=("phase",))
+                sines.append(
+                    Sine(
+                        s["amplitude"].number(),
+                        s["frequency_hz"].number(ge=0.0),
+                        s["phase"].number() if "phase" in s else 0.0,
+                    )
+                )
+        shape = Sines(node["offset"].number(), tuple(sines))
+    return Segment(until, shape)

@@ -1,0 +1,35 @@
+"""Build the core loop from a validated drive config (kept out of core: core knows no config)."""
+
+from __future__ import annotations
+
+import math
+
+from drivectl.config import DriveConfig, EstimatorConfig
+from drivectl.core.estimators import Estimator, NormalizedGradient
+from drivectl.core.loop import AdaptiveLoop, LoopSettings
+from drivectl.core.reference_model import ReferenceModel
+
+
+def make_estimator(cfg: EstimatorConfig) -> Estimator:
+    if cfg.kind == "normalized_gradient":
+        return NormalizedGradient(
+            cfg.gain, cfg.normalization, cfg.dead_zone, cfg.bounds, cfg.initial
+        )
+    raise ValueError(f"unknown estimator kind {cfg.kind!r}")  # config validation prevents this
+
+
+def loop_settings(drive: DriveConfig) -> LoopSettings:
+    rate = drive.control.torque_rate_limit_per_s
+    return LoopSettings(
+        reference_model=ReferenceModel.from_time_constant(
+            drive.reference_time_constant_s, drive.sample_time_s
+        ),
+        torque_limit=drive.control.torque_limit,
+        b_floor=drive.estimator.bounds.b_min,
+        input_delay_samples=drive.control.input_delay_samples,
+        max_command_step=math.inf if rate is None else rate * drive.sample_time_s,
+    )
+
+
+def make_loop(drive: DriveConfig) -> AdaptiveLoop:
+    return AdaptiveLoop(loop_settings(drive), make_estimator(drive.estimator))

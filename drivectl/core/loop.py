@@ -1,0 +1,159 @@
+"""One per-sample step of the adaptive velocity loop: the one implementation.
+
+The daemon and the simulator both drive this object.  Per sample k, given the
+measured velocity y[k]:
+
+1. ``observe(y[k])`` completes the estimator update of sample k-1 with the
+   regression psi[k-1] = [y[k-1], u[k-1-n], 1] -> y[k] (the input that
+   actually acted over [t_k-1, t_k)), keeping the lesson's indexing;
+2. ``command(y[k], r[k], r[k+n])`` computes u[k] with the predictor law and
+   shapes it (rate limit, saturation), advances the reference model and
+   returns the command with its diagnostics.
+
+``step`` does both.  The lesson's replica calls them separately because its
+code redraws y_meas[k] between the two.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from drivectl.core.estimators import Estimator
+from drivectl.core.law import certainty_equivalent, predict, shape
+from drivectl.core.reference_model import ReferenceModel
+
+
+@dataclass(frozen=True, slots=True)
+class LoopSettings:
+    """The controller's fixed settings, in per-sample form."""
+
+    reference_model: ReferenceModel
+    torque_limit: float
+    b_floor: float
+    input_delay_samples: int = 0
+    max_command_step: float = math.inf  # torque rate limit * sample time
+
+    def __post_init__(self) -> None:
+        if not self.torque_limit > 0.0:
+            raise ValueError(f"torque limit must be > 0, got {self.torque_limit!r}")
+        if not self.b_floor > 0.0:
+            raise ValueError(f"b floor must be > 0, got {self.b_floor!r}")
+        if self.input_delay_samples < 0:
+            raise ValueError(f"input delay must be >= 0 samples, got {self.input_delay_samples!r}")
+        if not self.max_command_step > 0.0:
+            raise ValueError(f"command step limit must be > 0, got {self.max_command_step!r}")
+
+
+class StepResult(NamedTuple):
+    """The command for sample k and what the loop knew when it chose it."""
+
+    command: float  # shaped command u[k] (torque units), to send now
+    unshaped: float  # certainty-equivalent command before rate limit and saturation
+    applied: float  # u[k-n]: the command acting over [t_k, t_k+1)
+    prediction_error: float  # eps[k] = y[k] - y^[k|k-1] (nan before the first regression)
+    adapted: bool  # did the estimator move on this sample's regression
+    saturated: bool  # was the command clipped by the torque or rate limit
+    a_hat: float
+    b_hat: float
+    d_hat: float
+    reference_model: float  # y_m[k]
+
+
+_new_result = tuple.__new__  # StepResult without its Python-level __new__ (hot path)
+
+
+class AdaptiveLoop:
+    """The adaptive loop's state between samples: estimates, sent commands, reference model."""
+
+    __slots__ = (
+        "_a_m",
+        "_adapted",
+        "_b_floor",
+        "_b_m",
+        "_eps",
+        "_has_regressor",
+        "_limit",
+        "_max_step",
+        "_n",
+        "_sent",
+        "_u_prev",
+        "_y_model",
+        "_y_prev",
+        "estimator",
+        "settings",
+    )
+
+    def __init__(self, settings: LoopSettings, estimator: Estimator) -> None:
+        self.settings = settings
+        self.estimator = estimator
+        # per-sample constants, unpacked once
+        self._a_m, self._b_m = settings.reference_model
+        self._b_floor = settings.b_floor
+        self._limit = settings.torque_limit
+        self._max_step = settings.max_command_step
+        self._n = settings.input_delay_samples
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the signal history (not the estimates): as at start-up."""
+        # _sent holds u[k-n-1] .. u[k-1]: the oldest is the regressor's input,
+        # the rest are the commands sent but not yet applied.
+        self._sent = [0.0] * (self._n + 1)
+        self._u_prev = 0.0
+        self._y_prev = 0.0
+        self._y_model = 0.0
+        self._has_regressor = False
+        self._eps = math.nan
+        self._adapted = False
+
+    @property
+    def last_command(self) -> float:
+        return self._u_prev
+
+    def observe(self, y: float) -> tuple[float, bool]:
+        """Complete the previous sample's regression with the new measurement y[k]."""
+        if self._has_regressor and y - y == 0.0:  # y finite
+            self._eps, self._adapted = self.estimator.update(self._y_prev, self._sent[0], y)
+        else:
+            self._eps, self._adapted = math.nan, False
+        return self._eps, self._adapted
+
+    def command(
+        self, y: float, reference: float, reference_ahead: float | None = None
+    ) -> StepResult:
+        """Choose u[k] from y[k]; ``reference_ahead`` is r[k+n] when the profile is known."""
+        est = self.estimator
+        a = est.a
+        b = est.b
+        d = est.d
+        sent = self._sent
+        if self._n:
+            y_pred = predict(y, a, b, d, sent[1:])
+            applied = sent[1]
+        else:
+            y_pred = y
+            applied = math.nan  # set below: with no delay the new command acts at once
+        a_m = self._a_m
+        b_m = self._b_m
+        target = reference if reference_ahead is None else reference_ahead
+        u_ce = certainty_equivalent(y_pred, target, a, b, d, a_m, b_m, self._b_floor)
+        u = shape(u_ce, self._u_prev, self._limit, self._max_step)
+        if not self._n:
+            applied = u
+        sent.append(u)
+        del sent[0]
+        self._u_prev = u
+        self._y_prev = y
+        self._has_regressor = y - y == 0.0
+        y_model = self._y_model
+        self._y_model = a_m * y_model + b_m * reference
+        return _new_result(  # type: ignore[no-any-return]
+            StepResult,
+            (u, u_ce, applied, self._eps, self._adapted, u != u_ce, a, b, d, y_model),
+        )
+
+    def step(self, y: float, reference: float, reference_ahead: float | None = None) -> StepResult:
+        self.observe(y)
+        return self.command(y, reference, reference_ahead)

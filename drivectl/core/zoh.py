@@ -1,0 +1,112 @@
+"""Exact zero-order-hold discretization of the motor, and physical prior ranges.
+
+Continuous model (units: SI; torque command ``u`` in the drive's torque unit,
+so ``torque_constant`` is N*m per command unit):
+
+    J w' = -B w + Kt u - tau_L
+
+Held constant over one sample period ``Ts`` this integrates exactly to
+
+    w[k+1] = a w[k] + b u[k] + d,
+    a = exp(-B Ts / J),  b = Kt/B (1 - a),  d = -tau_L/B (1 - a),
+
+with the B -> 0 limit a = 1, b = Kt Ts / J, d = -tau_L Ts / J.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+
+class DiscretePlant(NamedTuple):
+    """The sampled plant ``y[k+1] = a y[k] + b u[k-n] + d`` (velocity in rad/s)."""
+
+    a: float
+    b: float
+    d: float
+
+
+@dataclass(frozen=True, slots=True)
+class ParameterBox:
+    """The projection set Omega = [a_min, a_max] x [b_min, b_max] x [d_min, d_max]."""
+
+    a_min: float
+    a_max: float
+    b_min: float
+    b_max: float
+    d_min: float
+    d_max: float
+
+    def contains(self, a: float, b: float, d: float, tol: float = 0.0) -> bool:
+        return (
+            self.a_min - tol <= a <= self.a_max + tol
+            and self.b_min - tol <= b <= self.b_max + tol
+            and self.d_min - tol <= d <= self.d_max + tol
+        )
+
+    def project(self, a: float, b: float, d: float) -> DiscretePlant:
+        """Euclidean projection onto the box (coordinate-wise clipping)."""
+        return DiscretePlant(
+            min(max(a, self.a_min), self.a_max),
+            min(max(b, self.b_min), self.b_max),
+            min(max(d, self.d_min), self.d_max),
+        )
+
+
+def _one_minus_exp_over_x(x: float) -> float:
+    """(1 - exp(-x)) / x, accurate for small x and equal to 1 at x = 0."""
+    if x < 1e-8:
+        return 1.0 - 0.5 * x
+    return -math.expm1(-x) / x
+
+
+def discretize(
+    inertia_kg_m2: float,
+    viscous_friction_nm_s: float,
+    torque_constant_nm: float,
+    load_torque_nm: float,
+    sample_time_s: float,
+) -> DiscretePlant:
+    """Exact ZOH (a, b, d) of the motor; B = 0 gives the integrator limit."""
+    if not inertia_kg_m2 > 0.0:
+        raise ValueError(f"inertia must be > 0 kg*m^2, got {inertia_kg_m2!r}")
+    if not sample_time_s > 0.0:
+        raise ValueError(f"sample time must be > 0 s, got {sample_time_s!r}")
+    if not viscous_friction_nm_s >= 0.0:
+        raise ValueError(f"viscous friction must be >= 0 N*m*s/rad, got {viscous_friction_nm_s!r}")
+    x = viscous_friction_nm_s * sample_time_s / inertia_kg_m2
+    a = math.exp(-x)
+    # (1 - a) / B = Ts / J * (1 - e^-x) / x: no division by a tiny B.
+    gain = sample_time_s / inertia_kg_m2 * _one_minus_exp_over_x(x)
+    return DiscretePlant(a, torque_constant_nm * gain, -load_torque_nm * gain)
+
+
+def box_from_physical_ranges(
+    inertia_kg_m2: tuple[float, float],
+    viscous_friction_nm_s: tuple[float, float],
+    torque_constant_nm: tuple[float, float],
+    load_torque_nm: tuple[float, float],
+    sample_time_s: float,
+) -> ParameterBox:
+    """The smallest box holding the ZOH (a, b, d) of every motor in the given ranges.
+
+    Each of a, b, d is monotone in each physical parameter with the others held
+    (a rises with J and falls with B; b rises with Kt and falls with J and B;
+    d is linear in tau_L and its magnitude falls with J and B), so its extremes
+    over the box of ranges lie at the 16 corners.
+    """
+    corners = [
+        discretize(j, bf, kt, tl, sample_time_s)
+        for j, bf, kt, tl in itertools.product(
+            inertia_kg_m2, viscous_friction_nm_s, torque_constant_nm, load_torque_nm
+        )
+    ]
+    a_values = [c.a for c in corners]
+    b_values = [c.b for c in corners]
+    d_values = [c.d for c in corners]
+    return ParameterBox(
+        min(a_values), max(a_values), min(b_values), max(b_values), min(d_values), max(d_values)
+    )

@@ -1,0 +1,41 @@
+"""One error tree for drivectl.
+
+Every error a user can cause is one line in the cantools form: what, where,
+what was expected, what was got.  Each class also inherits from the matching
+standard exception, as python-can's tree does, so callers may catch either.
+"""
+
+from __future__ import annotations
+
+
+class DrivectlError(Exception):
+    """Base of every error drivectl raises on purpose."""
+
+
+class ConfigError(DrivectlError, ValueError):
+    """A drive config or scenario file is missing, unreadable or invalid.
+
+    Examples: a YAML syntax error, an unknown key, a gain outside (0, 2),
+    reference segments out of order.  Rendered as
+    ``<file>: <key path>: expected <what>, got <what>``.
+    """
+
+    def __init__(self, source: str, path: str, expected: str, got: str) -> None:
+        self.source = source
+        self.path = path
+        self.expected = expected
+        self.got = got
+        where = f"{source}: {path}" if path else source
+        super().__init__(f"{where}: expected {expected}, got {got}")
+
+
+class FrameError(DrivectlError, ValueError):
+    """A CAN frame could not be encoded or decoded (wrong id, DLC, CRC, counter, range)."""
+
+
+class TransportError(DrivectlError, OSError):
+    """The CAN bus could not be opened, or reported bus-off or error-passive."""
+
+
+class SafetyTrip(DrivectlError, RuntimeError):
+    """The safety supervisor stopped the loop (a monitor tripped)."""

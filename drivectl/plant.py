@@ -1,0 +1,68 @@
+"""The emulated motor: piecewise-constant ZOH parameters, noise and an encoder.
+
+Pure: the random generator is passed in.  Semantics (the scenario schema):
+the plant segment in force at t_k is the last whose start <= t_k + 1e-9;
+y[k+1] = a_k y[k] + b_k v[k] + d_k + N(0, sigma_p); the measurement is
+quantize(y + N(0, sigma_m)) with quantize(x) = q * round(x / q), half to even.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from drivectl.core.reference import TIME_EPS_S
+from drivectl.core.zoh import DiscretePlant, discretize
+
+
+@dataclass(frozen=True, slots=True)
+class MotorSegment:
+    """Physical motor parameters from ``start_s`` on."""
+
+    start_s: float
+    inertia_kg_m2: float
+    viscous_friction_nm_s: float
+    torque_constant_nm: float
+    load_torque_nm: float
+
+
+def quantize(x: float, quantum: float) -> float:
+    if quantum <= 0.0:
+        return x
+    return quantum * round(x / quantum)
+
+
+class PlantSchedule:
+    """The discrete (a, b, d) of each motor segment at one sample time."""
+
+    def __init__(self, segments: Sequence[MotorSegment], sample_time_s: float) -> None:
+        if not segments or abs(segments[0].start_s) > TIME_EPS_S:
+            raise ValueError("the first plant segment must start at 0 s")
+        self.starts_s = tuple(s.start_s for s in segments)
+        self.plants = tuple(
+            discretize(
+                s.inertia_kg_m2,
+                s.viscous_friction_nm_s,
+                s.torque_constant_nm,
+                s.load_torque_nm,
+                sample_time_s,
+            )
+            for s in segments
+        )
+
+    def at(self, t_s: float) -> DiscretePlant:
+        current = self.plants[0]
+        for start, plant in zip(self.starts_s, self.plants, strict=True):
+            if start <= t_s + TIME_EPS_S:
+                current = plant
+            else:
+                break
+        return current
+
+    def index_at_samples(self, n_samples: int, sample_time_s: float) -> np.ndarray:
+        """The segment index in force at each t_k = k Ts, k = 0 .. n_samples - 1."""
+        t = np.arange(n_samples) * sample_time_s
+        starts = np.asarray(self.starts_s)
+        return np.searchsorted(starts, t + TIME_EPS_S, side="right") - 1

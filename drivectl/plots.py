@@ -1,0 +1,67 @@
+"""The simulator's plots (needs the optional extra ``plot``: matplotlib)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+
+def _figure(title: str) -> tuple[Any, Any]:
+    fig, ax = plt.subplots(figsize=(10, 4.2), dpi=100)
+    ax.set_title(title)
+    ax.set_xlabel("time [s]")
+    ax.grid(True, alpha=0.3)
+    return fig, ax
+
+
+def _save(fig: Any, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def write_plots(
+    columns: dict[str, np.ndarray], summary: dict[str, Any], out_dir: Path
+) -> list[Path]:
+    t = columns["time_s"]
+    name = summary["scenario"]
+    paths = []
+
+    fig, ax = _figure(f"{name}: tracking (rms error {summary['rms_tracking_error']:.4f} rad/s)")
+    ax.plot(t, columns["reference"], color="0.6", lw=1, label="reference r")
+    ax.plot(t, columns["reference_model"], "--", color="C1", lw=1.2, label="reference model y_m")
+    ax.plot(t, columns["velocity"], color="C0", lw=1, label="velocity y")
+    ax.set_ylabel("velocity [rad/s]")
+    ax.legend(loc="best")
+    paths.append(_save(fig, out_dir / "tracking.png"))
+
+    fig, ax = _figure(f"{name}: command ({summary['saturated_samples']} saturated samples)")
+    ax.plot(t, columns["control"], color="C2", lw=1, label="command u")
+    ax.plot(t, columns["applied_control"], ":", color="C3", lw=1, label="applied input")
+    ax.set_ylabel("torque command")
+    ax.legend(loc="best")
+    paths.append(_save(fig, out_dir / "control.png"))
+
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), dpi=100, sharex=True)
+    for ax, key in zip(axes, ("a", "b", "d"), strict=True):
+        ax.plot(t, columns[f"{key}_hat"], color="C0", lw=1.2, label=f"{key} estimate")
+        ax.plot(t, columns[f"{key}_true"], "--", color="k", lw=1, label=f"{key} true")
+        ax.set_ylabel(key)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best")
+    axes[0].set_title(f"{name}: parameter estimates")
+    axes[-1].set_xlabel("time [s]")
+    paths.append(_save(fig, out_dir / "estimates.png"))
+
+    fig, ax = _figure(f"{name}: prediction error")
+    ax.plot(t, columns["prediction_error"], color="C4", lw=0.8)
+    ax.set_ylabel("eps [rad/s]")
+    paths.append(_save(fig, out_dir / "prediction_error.png"))
+    return paths

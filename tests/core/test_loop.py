@@ -1,0 +1,141 @@
+"""The per-sample loop: indexing, the delay-aware regressor and predictor, invariants."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from drivectl.config import DriveConfig, Scenario, load_drive_config, load_scenario
+from drivectl.core.estimators import NormalizedGradient
+from drivectl.core.loop import AdaptiveLoop, LoopSettings
+from drivectl.core.reference import ReferenceProfile, Segment, Sine, Sines
+from drivectl.core.reference_model import ReferenceModel
+from drivectl.core.zoh import DiscretePlant, ParameterBox, discretize
+from drivectl.plant import MotorSegment
+from drivectl.sim import simulate
+
+ROOT = Path(__file__).resolve().parents[2]
+BOX = ParameterBox(0.0, 0.9995, 0.05, 1.50, -1.50, 1.50)
+TRUE = discretize(0.020, 0.080, 0.500, 0.040, 0.02)
+# rich multisine through zero (reversals excite the constant direction too)
+MULTISINE = ReferenceProfile(
+    (
+        Segment(
+            math.inf,
+            Sines(1.0, (Sine(2.0, 0.30), Sine(1.5, 0.77, 0.4), Sine(1.0, 1.9, 1.1))),
+        ),
+    )
+)
+
+
+def _delay_case(
+    duration_s: float, control_delay: int, initial: DiscretePlant, dead_zone: float
+) -> tuple[Scenario, DriveConfig]:
+    lesson = load_scenario(ROOT / "config/scenarios/lesson.yaml")
+    plant = dataclasses.replace(
+        lesson.plant,
+        segments=(MotorSegment(0.0, 0.020, 0.080, 0.500, 0.040),),
+        measurement_noise_std=0.0,
+        process_noise_std=0.0,
+        encoder_quantum=0.0,
+        input_delay_samples=1,
+    )
+    scenario = dataclasses.replace(
+        lesson, duration_s=duration_s, plant=plant, reference=MULTISINE, settle_time_s=0.0
+    )
+    drive = load_drive_config(ROOT / "config/drive.yaml")
+    drive = dataclasses.replace(
+        drive,
+        estimator=dataclasses.replace(drive.estimator, initial=initial, dead_zone=dead_zone),
+        control=dataclasses.replace(drive.control, input_delay_samples=control_delay),
+    )
+    return scenario, drive
+
+
+def test_delay_aware_loop_with_true_parameters_matches_the_model_exactly() -> None:
+    result = simulate(*_delay_case(30.0, 1, TRUE, 0.015))
+    c = result.columns
+    eps = c["prediction_error"][1:]
+    assert np.max(np.abs(eps)) <= 1e-12
+    assert not c["adapted"].any()
+    for key, value in zip(("a_hat", "b_hat", "d_hat"), TRUE, strict=True):
+        assert np.all(c[key] == value)
+    assert c["saturated"].sum() == 0
+    e = c["velocity"] - c["reference_model"]
+    am = ReferenceModel.from_time_constant(0.2, 0.02).a_m
+    assert np.max(np.abs(e[2:] - am * e[1:-1])) <= 1e-9
+    assert np.max(np.abs(e[1:])) > 1e-3  # e[1] = d - b_m r[0] is not zero: a real check
+
+
+def test_delay_blind_loop_on_a_delayed_plant_mispredicts_and_drifts() -> None:
+    result = simulate(*_delay_case(30.0, 0, TRUE, 0.015))
+    c = result.columns
+    assert np.nanmax(np.abs(c["prediction_error"])) > 0.05
+    assert c["adapted"].sum() > 10
+    drift = np.abs(np.array([c["a_hat"][-1], c["b_hat"][-1], c["d_hat"][-1]]) - np.array(TRUE))
+    assert drift.max() > 1e-2
+
+
+def test_delay_aware_prediction_error_is_at_most_half_the_blind_one() -> None:
+    wrong = DiscretePlant(0.80, 0.35, 0.0)
+
+    def tail_rms(delay: int) -> float:
+        # noise-free data: no dead zone is needed, so none is used
+        c = simulate(*_delay_case(300.0, delay, wrong, 0.0)).columns
+        tail = c["prediction_error"][c["time_s"] >= 280.0]
+        return float(np.sqrt(np.mean(tail**2)))
+
+    aware, blind = tail_rms(1), tail_rms(0)
+    assert blind > 1e-3  # the delay-blind estimate stays biased
+    assert aware <= 0.5 * blind, (aware, blind)
+
+
+def test_step_completes_the_previous_regression_first() -> None:
+    est = NormalizedGradient(0.55, 1.0, 0.0, BOX, DiscretePlant(0.8, 0.35, 0.0))
+    loop = AdaptiveLoop(LoopSettings(ReferenceModel(0.9, 0.1), 5.0, 0.05), est)
+    first = loop.step(1.0, 2.0)
+    assert math.isnan(first.prediction_error) and not first.adapted
+    second = loop.step(1.5, 2.0)
+    assert second.prediction_error == pytest.approx(1.5 - (0.8 * 1.0 + 0.35 * first.command))
+    assert second.adapted
+    assert second.a_hat != 0.8
+
+
+def test_delayed_regressor_pairs_y_with_the_applied_input() -> None:
+    est = NormalizedGradient(0.55, 1.0, 0.0, BOX, DiscretePlant(0.8, 0.35, 0.0))
+    loop = AdaptiveLoop(LoopSettings(ReferenceModel(0.9, 0.1), 5.0, 0.05, 1), est)
+    r0 = loop.step(0.0, 1.0)
+    assert r0.applied == 0.0  # nothing was sent before sample 0
+    r1 = loop.step(0.0, 1.0)
+    assert r1.applied == r0.command
+    # regression of sample 0: y0 = 0 with u[-1] = 0, so the prediction is d_hat = 0
+    assert r1.prediction_error == pytest.approx(0.0)
+
+
+@settings(max_examples=200)
+@given(
+    ys=st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=1, max_size=40),
+    r=st.floats(-1e6, 1e6),
+    delay=st.integers(0, 3),
+    limit=st.floats(0.01, 100.0),
+    step_limit=st.one_of(st.just(math.inf), st.floats(1e-3, 10.0)),
+)
+def test_loop_commands_are_always_finite_and_limited(
+    ys: list[float], r: float, delay: int, limit: float, step_limit: float
+) -> None:
+    est = NormalizedGradient(1.5, 0.1, 0.0, BOX, DiscretePlant(0.8, 0.35, 0.0))
+    loop = AdaptiveLoop(LoopSettings(ReferenceModel(0.9, 0.1), limit, 0.05, delay, step_limit), est)
+    u_prev = 0.0
+    for y in ys:
+        res = loop.step(y, r)
+        assert math.isfinite(res.command)
+        assert abs(res.command) <= limit
+        assert abs(res.command - u_prev) <= step_limit * (1 + 1e-12)
+        assert BOX.contains(res.a_hat, res.b_hat, res.d_hat)
+        u_prev = res.command

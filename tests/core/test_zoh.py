@@ -1,0 +1,81 @@
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from drivectl.core.zoh import box_from_physical_ranges, discretize
+
+
+def test_lesson_problem_1() -> None:
+    p = discretize(0.025, 0.10, 0.40, 0.05, 0.01)
+    assert p.a == pytest.approx(0.960789, abs=5e-7)
+    assert p.b == pytest.approx(0.156842, abs=5e-7)
+    assert p.d == pytest.approx(-0.019605, abs=5e-7)
+
+
+def test_lesson_case_study_plants() -> None:
+    before = discretize(0.020, 0.080, 0.500, 0.040, 0.02)
+    after = discretize(0.032, 0.100, 0.450, 0.100, 0.02)
+    assert before == pytest.approx((0.923116, 0.480523, -0.038442), abs=5e-6)
+    assert after == pytest.approx((0.939413, 0.272641, -0.060587), abs=5e-6)
+
+
+def test_matches_the_closed_form() -> None:
+    j, b, kt, tl, ts = 0.03, 0.2, 0.7, 0.15, 0.005
+    a = math.exp(-b * ts / j)
+    assert discretize(j, b, kt, tl, ts) == pytest.approx((a, kt / b * (1 - a), -tl / b * (1 - a)))
+
+
+@pytest.mark.parametrize("friction", [0.0, 1e-14, 1e-10])
+def test_zero_friction_limit(friction: float) -> None:
+    j, kt, tl, ts = 0.02, 0.5, 0.04, 0.02
+    p = discretize(j, friction, kt, tl, ts)
+    assert p.a == pytest.approx(1.0, abs=1e-9)
+    assert p.b == pytest.approx(kt * ts / j, rel=1e-9)
+    assert p.d == pytest.approx(-tl * ts / j, rel=1e-9)
+
+
+def test_small_friction_is_continuous_with_the_limit() -> None:
+    near = discretize(0.02, 1e-7, 0.5, 0.04, 0.02)
+    limit = discretize(0.02, 0.0, 0.5, 0.04, 0.02)
+    assert near == pytest.approx(limit, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        ((0.0, 0.1, 0.5, 0.0, 0.02), "inertia must be > 0"),
+        ((-1.0, 0.1, 0.5, 0.0, 0.02), "inertia must be > 0"),
+        ((0.02, 0.1, 0.5, 0.0, 0.0), "sample time must be > 0"),
+        ((0.02, 0.1, 0.5, 0.0, -0.01), "sample time must be > 0"),
+        ((0.02, -0.1, 0.5, 0.0, 0.02), "viscous friction must be >= 0"),
+    ],
+)
+def test_rejects_non_physical_input(args: tuple[float, ...], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        discretize(*args)
+
+
+@pytest.mark.parametrize(
+    "ranges",
+    [
+        ((0.01, 0.05), (0.02, 0.2), (0.2, 0.8), (-0.3, 0.3)),
+        ((0.001, 0.004), (0.0, 0.01), (0.05, 0.1), (0.0, 0.05)),
+        ((0.5, 2.0), (0.5, 3.0), (1.0, 4.0), (-2.0, -0.5)),
+    ],
+)
+def test_box_from_ranges_contains_a_dense_grid(
+    ranges: tuple[tuple[float, float], ...],
+) -> None:
+    ts = 0.01
+    box = box_from_physical_ranges(*ranges, sample_time_s=ts)
+    grids = [np.linspace(lo, hi, 9) for lo, hi in ranges]
+    points = np.array([tuple(discretize(*p, sample_time_s=ts)) for p in itertools.product(*grids)])
+    assert box.contains(*points.min(axis=0), tol=1e-15)
+    assert box.contains(*points.max(axis=0), tol=1e-15)
+    # and the box is tight: its faces are reached by the grid (which includes the corners)
+    assert (box.a_min, box.b_min, box.d_min) == pytest.approx(tuple(points.min(axis=0)))
+    assert (box.a_max, box.b_max, box.d_max) == pytest.approx(tuple(points.max(axis=0)))

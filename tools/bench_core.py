@@ -1,0 +1,110 @@
+"""Benchmark: per-sample cost of the core step, a NumPy baseline, and the simulator's rate.
+
+    .venv/bin/python tools/bench_core.py [--steps N]
+
+Each step is timed on its own with time.perf_counter_ns (the figure includes
+the timer's own cost, printed as "timer overhead").  Inputs are the measured
+velocities and references of the lesson scenario, replayed in a cycle.  The
+baseline is the lesson's loop body as written with NumPy arrays (theta and psi
+as arrays, ``@`` for the prediction, ``np.clip`` for the projection).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from drivectl.config import load_drive_config, load_scenario  # noqa: E402
+from drivectl.controller import make_loop  # noqa: E402
+from drivectl.sim import simulate  # noqa: E402
+
+
+def percentile(sorted_ns: list[int], share: float) -> float:
+    return float(sorted_ns[min(len(sorted_ns) - 1, int(share * len(sorted_ns)))])
+
+
+def time_steps(
+    step: Callable[[float, float], object], ys: list[float], rs: list[float]
+) -> list[int]:
+    clock = time.perf_counter_ns
+    out = [0] * len(ys)
+    gc.disable()
+    try:
+        for i, (y, r) in enumerate(zip(ys, rs, strict=True)):
+            t0 = clock()
+            step(y, r)
+            out[i] = clock() - t0
+    finally:
+        gc.enable()
+    out.sort()
+    return out
+
+
+class NumpyLessonLoop:
+    """The lesson's loop body with NumPy arrays: the baseline."""
+
+    def __init__(self) -> None:
+        self.theta = np.array([0.80, 0.35, 0.0])
+        self.lo = np.array([0.0, 0.05, -1.50])
+        self.hi = np.array([0.9995, 1.50, 1.50])
+        self.a_m = float(np.exp(-0.02 / 0.20))
+        self.b_m = 1.0 - self.a_m
+        self.psi: np.ndarray | None = None
+
+    def step(self, y: float, r: float) -> float:
+        if self.psi is not None:
+            eps = y - self.theta @ self.psi
+            if abs(eps) > 0.015:
+                self.theta = self.theta + 0.55 * self.psi * eps / (1.0 + self.psi @ self.psi)
+                self.theta = np.clip(self.theta, self.lo, self.hi)
+        a, b, d = self.theta
+        u = float(np.clip(((self.a_m - a) * y + self.b_m * r - d) / max(b, 0.05), -5.0, 5.0))
+        self.psi = np.array([y, u, 1.0])
+        return u
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=200_000)
+    args = parser.parse_args()
+    scenario = load_scenario(ROOT / "config/scenarios/lesson.yaml")
+    drive = load_drive_config(ROOT / "config/drive.yaml")
+    lesson = simulate(scenario, drive)
+    reps = args.steps // scenario.samples + 1
+    ys = (lesson.columns["velocity_measured"].tolist() * reps)[: args.steps]
+    rs = (lesson.columns["reference"].tolist() * reps)[: args.steps]
+
+    empty = time_steps(lambda y, r: None, ys, rs)
+    core = time_steps(make_loop(drive).step, ys, rs)
+    base = time_steps(NumpyLessonLoop().step, ys, rs)
+    print(f"steps per measurement      {args.steps}")
+    print(f"timer overhead             median {statistics.median(empty) / 1e3:.3f} us")
+    for name, ns in (("core step (NG)", core), ("numpy lesson baseline", base)):
+        print(
+            f"{name:<26} median {statistics.median(ns) / 1e3:.3f} us   "
+            f"p99 {percentile(ns, 0.99) / 1e3:.3f} us"
+        )
+    print(f"speed-up (median)          {statistics.median(base) / statistics.median(core):.1f}x")
+
+    long = load_scenario(ROOT / "config/scenarios/lesson.yaml")
+    runs = 20
+    t0 = time.perf_counter()
+    for i in range(runs):
+        simulate(long, drive, seed=i)
+    elapsed = time.perf_counter() - t0
+    rate = runs * (long.samples + 1) / elapsed
+    print(f"simulator                  {rate:,.0f} samples/s ({runs} lesson runs, {elapsed:.2f} s)")
+
+
+if __name__ == "__main__":
+    main()
