@@ -149,7 +149,7 @@ class AdaptiveLoop:
         self._has_regressor = y - y == 0.0
         y_model = self._y_model
         self._y_model = a_m * y_model + b_m * reference
-        return _new_result(  # type: ignore[no-any-return]
+        return _new_result(
             StepResult,
             (u, u_ce, applied, self._eps, self._adapted, u != u_ce, a, b, d, y_model),
         )
