@@ -1,0 +1,290 @@
+"""Every bad input is one line: file, key path, what was expected, what was got; exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from drivectl.cli import main
+from drivectl.config import load_drive_config, load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+DRIVE = (ROOT / "config/drive.yaml").read_text()
+LESSON = (ROOT / "config/scenarios/lesson.yaml").read_text()
+
+DRIVE_CASES = [
+    ("gain: 0.55 ", "gain: 2.5 ", "estimator.gain: expected a number in (0, 2), got 2.5"),
+    ("gain: 0.55 ", "gain: 0 ", "estimator.gain: expected a number in (0, 2), got 0"),
+    (
+        "gain: 0.55 ",
+        "gain: fast ",
+        "estimator.gain: expected a number in (0, 2), got the string 'fast'",
+    ),
+    ("gain: 0.55 ", "gain: .nan ", "estimator.gain: expected a finite number in (0, 2), got nan"),
+    ("gain: 0.55 ", "gain: true ", "estimator.gain: expected a number in (0, 2), got true"),
+    (
+        "gain: 0.55 ",
+        "gian: 0.55 ",
+        "estimator.gian: expected one of kind, gain, normalization, dead_zone, initial, bounds, "
+        "physical_bounds, got unknown key 'gian' (did you mean 'gain'?)",
+    ),
+    (
+        "normalization: 1.0 ",
+        "normalization: 0.0 ",
+        "estimator.normalization: expected a number > 0, got 0.0",
+    ),
+    (
+        "normalization: 1.0 ",
+        "normalization: -1 ",
+        "estimator.normalization: expected a number > 0, got -1",
+    ),
+    (
+        "a: [0.0, 0.9995]",
+        "a: [0.9, 0.1]",
+        "estimator.bounds.a: expected [min, max] with min < max, got [0.9, 0.1]",
+    ),
+    (
+        "d: [-1.50, 1.50]",
+        "d: [1.5, 1.5]",
+        "estimator.bounds.d: expected [min, max] with min < max, got [1.5, 1.5]",
+    ),
+    (
+        "b: [0.05, 1.50]",
+        "b: [0.0, 1.50]",
+        "estimator.bounds.b: expected b_min > 0 (the law divides by b), got 0.0",
+    ),
+    (
+        "initial: {a: 0.80",
+        "initial: {a: 1.2",
+        "estimator.initial.a: expected a value inside the bounds [0, 0.9995], got 1.2",
+    ),
+    (
+        "b: 0.35, d: 0.0}",
+        "b: 0.01, d: 0.0}",
+        "estimator.initial.b: expected a value inside the bounds [0.05, 1.5], got 0.01",
+    ),
+    ("sample_time: 0.02 ", "sample_time: -0.02 ", "sample_time: expected a number > 0, got -0.02"),
+    (
+        "{time_constant: 0.20}",
+        "{time_constant: 0}",
+        "reference_model.time_constant: expected a number > 0, got 0",
+    ),
+    (
+        "{time_constant: 0.20}",
+        "{time_constant: .inf}",
+        "reference_model.time_constant: expected a finite number > 0, got inf",
+    ),
+    (
+        "torque_limit: 5.0 ",
+        "torque_limit: 0 ",
+        "control.torque_limit: expected a number > 0, got 0",
+    ),
+    (
+        "torque_limit: 5.0 ",
+        "torque_limit: -5 ",
+        "control.torque_limit: expected a number > 0, got -5",
+    ),
+    ("  dead_zone: 0.015 ", "", "estimator.dead_zone: expected a value (required), got nothing"),
+    (
+        "kind: normalized_gradient",
+        "kind: normalised_gradient",
+        "estimator.kind: expected one of normalized_gradient, got 'normalised_gradient' "
+        "(did you mean 'normalized_gradient'?)",
+    ),
+    (
+        "input_delay_samples: 0 ",
+        "input_delay_samples: 0.5 ",
+        "control.input_delay_samples: expected an integer in [0, 16], got 0.5",
+    ),
+    (
+        "torque_limit: 5.0 ",
+        "torque_limit: [5.0] ",
+        "control.torque_limit: expected a number > 0, got a list of 1",
+    ),
+    (
+        "estimator:\n  kind",
+        "estimator: 3\nx:\n  kind",
+        "x: expected one of sample_time, reference_model, estimator, control, got unknown key 'x'",
+    ),
+    (
+        "initial: {a: 0.80, b: 0.35, d: 0.0}",
+        "initial: {a: 0.80, b: 0.35, d: 0.0",
+        "line 11, column 9: expected valid YAML, got a syntax error: "
+        "expected ',' or '}', but got ':'",
+    ),
+    (
+        "  bounds: {a:",
+        "  physical_bounds: {inertia: [0.01, 0.05], viscous_friction: [0.02, 0.2], "
+        "torque_constant: [0.2, 0.8], load_torque: [-0.3, 0.3]}\n  bounds: {a:",
+        "estimator.bounds: expected exactly one of bounds, physical_bounds, got both",
+    ),
+]
+
+SCENARIO_CASES = [
+    ("duration: 30.0", "duration: 0", "duration: expected a number > 0, got 0"),
+    ("sample_time: 0.02", "sample_time: 0.0", "sample_time: expected a number > 0, got 0.0"),
+    ("seed: 14", "seed: 1.5", "seed: expected an integer >= 0, got 1.5"),
+    (
+        "name: lesson",
+        "nmae: lesson",
+        "nmae: expected one of name, duration, sample_time, seed, plant, reference, metrics, "
+        "got unknown key 'nmae' (did you mean 'name'?)",
+    ),
+    (
+        "{until: 8.0, constant: 6.0}",
+        "{until: 1.0, constant: 6.0}",
+        "reference[1].until: expected a time after the previous segment's end 2.0, got 1.0",
+    ),
+    (
+        "  - {offset: 7.0, sines: [{amplitude: 1.5",
+        "  - {until: 28.0, offset: 7.0, sines: [{amplitude: 1.5",
+        "reference[5].until: expected the last segment to reach the duration 30.0 "
+        "(or omit until), got 28.0",
+    ),
+    (
+        "{until: 2.0, constant: 0.0}",
+        "{until: 2.0, constant: 0.0, ramp: [0, 1]}",
+        "reference[0]: expected exactly one of constant, ramp, offset (with sines), "
+        "got both constant and ramp",
+    ),
+    (
+        "{until: 8.0, constant: 6.0}",
+        "{constant: 6.0}",
+        "reference[1].until: expected a value (only the last segment may omit it), got nothing",
+    ),
+    (
+        "{start: 0.0,  inertia",
+        "{start: 0.5,  inertia",
+        "plant.segments[0].start: expected 0 for the first segment, got 0.5",
+    ),
+    (
+        "{start: 15.0,",
+        "{start: 0.0,",
+        "plant.segments[1].start: expected a start after the previous segment's 0.0, got 0.0",
+    ),
+    (
+        "inertia: 0.020",
+        "inertia: -0.020",
+        "plant.segments[0].inertia: expected a number > 0, got -0.02",
+    ),
+    (
+        " inertia: 0.032,",
+        "",
+        "plant.segments[1].inertia: expected a value (required), got nothing",
+    ),
+    (
+        "measurement_noise_std: 0.004",
+        "measurement_noise_std: .inf",
+        "plant.measurement_noise_std: expected a finite number >= 0, got inf",
+    ),
+    (
+        "settle_time: 2.0",
+        "settle_time: 31.0",
+        "metrics.settle_time: expected a number in [0, 30), got 31.0",
+    ),
+]
+
+
+def _run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    code = main(args)
+    return code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("old", "new", "message"), DRIVE_CASES)
+def test_bad_drive_config(
+    old: str, new: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert old in DRIVE
+    bad = tmp_path / "drive.yaml"
+    bad.write_text(DRIVE.replace(old, new, 1))
+    code, err = _run(
+        ["sim", str(ROOT / "config/scenarios/lesson.yaml"), "--config", str(bad)], capsys
+    )
+    assert code == 2
+    assert err == f"{bad}: {message}\n"
+
+
+@pytest.mark.parametrize(("old", "new", "message"), SCENARIO_CASES)
+def test_bad_scenario(
+    old: str, new: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert old in LESSON
+    bad = tmp_path / "scenario.yaml"
+    bad.write_text(LESSON.replace(old, new, 1))
+    code, err = _run(["sim", str(bad), "--config", str(ROOT / "config/drive.yaml")], capsys)
+    assert code == 2
+    assert err == f"{bad}: {message}\n"
+
+
+def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    missing = tmp_path / "nope.yaml"
+    code, err = _run(["sim", str(missing)], capsys)
+    assert (code, err) == (2, f"{missing}: expected a readable YAML file, got no such file\n")
+
+
+def test_directory_instead_of_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = _run(
+        ["sim", str(ROOT / "config/scenarios/lesson.yaml"), "--config", str(tmp_path)], capsys
+    )
+    assert (code, err) == (2, f"{tmp_path}: expected a readable YAML file, got a directory\n")
+
+
+def test_sample_time_mismatch(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "drive.yaml"
+    bad.write_text(DRIVE.replace("sample_time: 0.02 ", "sample_time: 0.01 "))
+    scenario = ROOT / "config/scenarios/lesson.yaml"
+    code, err = _run(["sim", str(scenario), "--config", str(bad)], capsys)
+    assert code == 2
+    assert (
+        err
+        == f"{bad}: sample_time: expected the scenario's sample_time 0.02 ({scenario}), got 0.01\n"
+    )
+
+
+def test_command_line_error_is_one_line_without_traceback(tmp_path: Path) -> None:
+    bad = tmp_path / "drive.yaml"
+    bad.write_text(DRIVE.replace("gain: 0.55 ", "gain: 2.5 "))
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "drivectl",
+            "sim",
+            "config/scenarios/lesson.yaml",
+            "--config",
+            str(bad),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert proc.stderr == f"{bad}: estimator.gain: expected a number in (0, 2), got 2.5\n"
+
+
+def test_physical_bounds_give_the_box_of_their_corners(tmp_path: Path) -> None:
+    text = DRIVE.replace(
+        "  bounds: {a: [0.0, 0.9995], b: [0.05, 1.50], d: [-1.50, 1.50]}",
+        "  physical_bounds: {inertia: [0.01, 0.05], viscous_friction: [0.02, 0.2], "
+        "torque_constant: [0.2, 0.8], load_torque: [-0.3, 0.3]}",
+    )
+    path = tmp_path / "drive.yaml"
+    path.write_text(text)
+    box = load_drive_config(path).estimator.bounds
+    assert box.a_min == pytest.approx(0.6703200460)  # exp(-0.2*0.02/0.01)
+    assert box.a_max == pytest.approx(0.9920319148)  # exp(-0.02*0.02/0.05)
+    assert box.b_min > 0 and box.d_min < 0 < box.d_max
+
+
+def test_shipped_files_load() -> None:
+    for path in sorted((ROOT / "config").glob("drive*.yaml")):
+        load_drive_config(path)
+    scenarios = sorted((ROOT / "config/scenarios").glob("*.yaml"))
+    assert len(scenarios) >= 4
+    for path in scenarios:
+        load_scenario(path)

@@ -1,0 +1,95 @@
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivectl.cli import main
+from drivectl.config import load_drive_config, load_scenario
+from drivectl.sim import COLUMNS, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+LESSON = str(ROOT / "config/scenarios/lesson.yaml")
+DRIVE = str(ROOT / "config/drive.yaml")
+
+
+def test_lesson_scenario_rms_through_the_cli(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", LESSON, "--config", DRIVE, "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["rms_tracking_error"] == pytest.approx(0.09173, abs=1e-5)
+    assert summary["samples"] == 1500
+    assert summary["saturated_samples"] == 0
+    assert summary["final_true"] == pytest.approx(
+        {"a": 0.939413, "b": 0.272641, "d": -0.060587}, abs=5e-6
+    )
+    est = summary["final_estimate"]
+    assert {"a", "b", "d"} == set(est)
+    assert summary["max_abs_tracking_error"] >= summary["rms_tracking_error"]
+
+
+def test_out_dir_has_samples_summary_and_plots(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "lesson"
+    assert main(["sim", LESSON, "--config", DRIVE, "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "rms tracking error  0.09173 rad/s" in printed
+    with (out / "samples.csv").open() as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == COLUMNS
+    assert len(rows) == 1 + 1501
+    summary = json.loads((out / "summary.json").read_text())
+    table = np.loadtxt(out / "samples.csv", delimiter=",", skiprows=1)
+    t = table[:, 0]
+    e = table[:, COLUMNS.index("velocity")] - table[:, COLUMNS.index("reference_model")]
+    rms = float(np.sqrt(np.mean(e[t >= 2.0 - 1e-9] ** 2)))
+    assert rms == pytest.approx(summary["rms_tracking_error"], rel=1e-6)
+    for name in ("tracking", "control", "estimates", "prediction_error"):
+        png = out / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_seed_override_changes_the_noise_and_is_reproducible() -> None:
+    scenario = load_scenario(LESSON)
+    drive = load_drive_config(DRIVE)
+    a = simulate(scenario, drive, seed=1).summary["rms_tracking_error"]
+    b = simulate(scenario, drive, seed=1).summary["rms_tracking_error"]
+    c = simulate(scenario, drive).summary["rms_tracking_error"]
+    assert a == b
+    assert a != c
+
+
+def test_sim_columns_obey_the_scenario_semantics() -> None:
+    scenario = load_scenario(ROOT / "config/scenarios/lesson-delay1.yaml")
+    drive = load_drive_config(ROOT / "config/drive-delay1.yaml")
+    c = simulate(scenario, drive).columns
+    # one sample of plant delay: v[k] = u[k-1]
+    assert c["applied_control"][0] == 0.0
+    np.testing.assert_array_equal(c["applied_control"][1:], c["control"][:-1])
+    # the measured velocity is on the encoder grid
+    q = scenario.plant.encoder_quantum
+    np.testing.assert_allclose(
+        c["velocity_measured"] / q, np.round(c["velocity_measured"] / q), atol=1e-9
+    )
+    # the true plant switches at 15 s
+    switch = np.flatnonzero(np.diff(c["a_true"]))
+    assert c["time_s"][switch + 1].tolist() == [15.0]
+    # the true plant obeys y[k+1] = a y[k] + b v[k] + d + process noise (std 0.001)
+    resid = c["velocity"][1:] - (
+        c["a_true"][:-1] * c["velocity"][:-1]
+        + c["b_true"][:-1] * c["applied_control"][:-1]
+        + c["d_true"][:-1]
+    )
+    assert 0.0005 < float(np.std(resid)) < 0.002
+
+
+def test_every_shipped_scenario_runs_with_a_bounded_command() -> None:
+    for path in sorted((ROOT / "config/scenarios").glob("*.yaml")):
+        scenario = load_scenario(path)
+        drive = load_drive_config(DRIVE)
+        c = simulate(scenario, drive).columns
+        assert np.all(np.isfinite(c["control"]))
+        assert np.max(np.abs(c["control"])) <= drive.control.torque_limit
