@@ -17,6 +17,7 @@ import numpy as np
 
 from drivectl.config import DriveConfig, Scenario
 from drivectl.controller import make_loop
+from drivectl.core.loop import StepResult
 from drivectl.errors import ConfigError
 from drivectl.plant import PlantSchedule, quantize
 
@@ -78,7 +79,7 @@ def simulate(
     segment_index = schedule.index_at_samples(n_samples + 1, ts).tolist()
     plants = schedule.plants
     profile = scenario.reference
-    reference = [profile.value_at(k * ts) for k in range(n_samples + 1 + n_ctrl)]
+    reference = profile.sample(ts, n_samples + 1 + n_ctrl)
     # default_rng(seed).normal(0, s) one draw at a time equals s * standard_normal in sequence.
     z = np.random.default_rng(seed).standard_normal(2 * n_samples + 1).tolist()
     sigma_m = plant.measurement_noise_std
@@ -94,18 +95,24 @@ def simulate(
     applied = []
     results = []
     pending = [0.0] * n_plant  # plant-side queue: u[k-n] .. u[k-1]
+    plant_k = [plants[i] for i in segment_index]
     tick = max(1, n_samples // 100)
     for k in range(n_samples + 1):
         res = step(y_meas, reference[k], reference[k + n_ctrl])
         results.append(res)
-        pending.append(res.command)
-        v = pending.pop(0)
+        if n_plant:
+            pending.append(res.command)
+            v = pending.pop(0)
+        else:
+            v = res.command
         applied.append(v)
         if k == n_samples:
             break
-        a, b, d = plants[segment_index[k]]
+        a, b, d = plant_k[k]
         y = a * y + b * v + d + sigma_p * z[2 * k + 1]
-        y_meas = quantize(y + sigma_m * z[2 * k + 2], q)
+        y_meas = y + sigma_m * z[2 * k + 2]
+        if q > 0.0:
+            y_meas = q * round(y_meas / q)  # quantize(), inlined on the hot path
         velocity.append(y)
         measured.append(y_meas)
         if progress is not None and k % tick == 0:
@@ -113,25 +120,26 @@ def simulate(
     if progress is not None:
         progress(n_samples, n_samples)
 
-    table = np.array(results, dtype=float)
-    truth = np.array([plants[i] for i in segment_index], dtype=float)
+    fields = [np.array(column, dtype=float) for column in zip(*results, strict=True)]
+    result = dict(zip(StepResult._fields, fields, strict=True))
+    truth = np.array(plant_k, dtype=float)
     columns = {
         "time_s": np.arange(n_samples + 1) * ts,
         "reference": np.array(reference[: n_samples + 1]),
         "velocity": np.array(velocity),
         "velocity_measured": np.array(measured),
-        "reference_model": table[:, 9],
-        "control": table[:, 0],
+        "reference_model": result["reference_model"],
+        "control": result["command"],
         "applied_control": np.array(applied),
-        "a_hat": table[:, 6],
-        "b_hat": table[:, 7],
-        "d_hat": table[:, 8],
+        "a_hat": result["a_hat"],
+        "b_hat": result["b_hat"],
+        "d_hat": result["d_hat"],
         "a_true": truth[:, 0],
         "b_true": truth[:, 1],
         "d_true": truth[:, 2],
-        "prediction_error": table[:, 3],
-        "saturated": table[:, 5],
-        "adapted": table[:, 4],
+        "prediction_error": result["prediction_error"],
+        "saturated": result["saturated"],
+        "adapted": result["adapted"],
     }
     final = loop.estimator.theta
     summary = summarize(scenario, columns, seed)

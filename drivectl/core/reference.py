@@ -91,3 +91,21 @@ class ReferenceProfile:
         last = self.segments[-1]
         begin = self.segments[-2].until_s if len(self.segments) > 1 else 0.0
         return last.shape.at(last.until_s - begin, last.until_s - begin)
+
+    def sample(self, sample_time_s: float, count: int) -> list[float]:
+        """r(t_k) for t_k = k * sample_time_s, k = 0 .. count-1: ``value_at`` in one pass."""
+        out = []
+        segments = self.segments
+        i = 0
+        start = 0.0
+        for k in range(count):
+            t = k * sample_time_s
+            while i < len(segments) and not t < segments[i].until_s - TIME_EPS_S:
+                start = segments[i].until_s
+                i += 1
+            if i < len(segments):
+                seg = segments[i]
+                out.append(seg.shape.at(t - start, seg.until_s - start))
+            else:
+                out.append(self.value_at(t))
+        return out

@@ -37,3 +37,9 @@ def test_after_the_last_until_the_profile_holds() -> None:
 def test_segments_must_advance() -> None:
     with pytest.raises(ValueError):
         ReferenceProfile((Segment(2.0, Constant(0.0)), Segment(2.0, Constant(1.0))))
+
+
+def test_sample_equals_value_at_everywhere() -> None:
+    ts = 0.02
+    values = PROFILE.sample(ts, 2000)
+    assert values == [PROFILE.value_at(k * ts) for k in range(2000)]
