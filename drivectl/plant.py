@@ -41,6 +41,7 @@ class PlantSchedule:
         if not segments or abs(segments[0].start_s) > TIME_EPS_S:
             raise ValueError("the first plant segment must start at 0 s")
         self.starts_s = tuple(s.start_s for s in segments)
+        self._last = 0
         self.plants = tuple(
             discretize(
                 s.inertia_kg_m2,
@@ -52,14 +53,19 @@ class PlantSchedule:
             for s in segments
         )
 
+    def index_at(self, t_s: float) -> int:
+        """The index of the segment in force at t_s (the last whose start <= t_s + 1e-9)."""
+        i = self._last
+        starts = self.starts_s
+        if starts[i] > t_s + TIME_EPS_S:  # went back: start over
+            i = 0
+        while i + 1 < len(starts) and starts[i + 1] <= t_s + TIME_EPS_S:
+            i += 1
+        self._last = i
+        return i
+
     def at(self, t_s: float) -> DiscretePlant:
-        current = self.plants[0]
-        for start, plant in zip(self.starts_s, self.plants, strict=True):
-            if start <= t_s + TIME_EPS_S:
-                current = plant
-            else:
-                break
-        return current
+        return self.plants[self.index_at(t_s)]
 
     def index_at_samples(self, n_samples: int, sample_time_s: float) -> np.ndarray:
         """The segment index in force at each t_k = k Ts, k = 0 .. n_samples - 1."""

@@ -1,9 +1,10 @@
-"""The scenario simulator: the core loop against the emulated motor, in simulated time.
+"""The simulator: the daemon's per-sample path and the emulated drive, in one process.
 
-Timing is the lesson's: u[k] is computed from y_meas[k]; the plant applies
-v[k] = u[k - plant.input_delay_samples] over [t_k, t_k+1).  Noise is drawn
-from ``default_rng(seed)`` in the order y_meas[0], then per sample the
-process noise of y[k+1] and the measurement noise of y_meas[k+1].
+Both ends talk over python-can's ``virtual`` interface through the transport
+adapter, exactly as ``drivectl run`` and ``drivectl emulate`` do; only the
+clock differs: it jumps from sample to sample instead of sleeping.  Per
+sample k: the drive publishes DriveFeedback(y_meas[k]) at t_k; the controller
+answers with the command; the drive latches it and integrates to t_k+1.
 """
 
 from __future__ import annotations
@@ -15,11 +16,14 @@ from typing import Any
 
 import numpy as np
 
+from drivectl.build import make_profile
 from drivectl.config import DriveConfig, Scenario
-from drivectl.controller import make_loop
 from drivectl.core.loop import StepResult
+from drivectl.emulator.drive import DriveEmulator
 from drivectl.errors import ConfigError
-from drivectl.plant import PlantSchedule, quantize
+from drivectl.service.controller import Controller
+from drivectl.service.reference_source import ProfileReference
+from drivectl.transport import Transport, unique_virtual_channel
 
 COLUMNS = (
     "time_s",
@@ -50,6 +54,8 @@ class SimResult:
     seed: int
     columns: dict[str, np.ndarray]
     summary: dict[str, Any]
+    latch: str
+    rejected: dict[str, int]
 
 
 def check_compatible(scenario: Scenario, drive: DriveConfig) -> None:
@@ -67,86 +73,82 @@ def simulate(
     drive: DriveConfig,
     seed: int | None = None,
     progress: Progress | None = None,
+    latch: str | None = None,
 ) -> SimResult:
     check_compatible(scenario, drive)
     seed = scenario.seed if seed is None else seed
     n_samples = scenario.samples
     ts = scenario.sample_time_s
-    plant = scenario.plant
-    n_plant = plant.input_delay_samples
-    n_ctrl = drive.control.input_delay_samples
-    schedule = PlantSchedule(plant.segments, ts)
-    segment_index = schedule.index_at_samples(n_samples + 1, ts).tolist()
-    plants = schedule.plants
-    profile = scenario.reference
-    reference = profile.sample(ts, n_samples + 1 + n_ctrl)
-    # default_rng(seed).normal(0, s) one draw at a time equals s * standard_normal in sequence.
-    z = np.random.default_rng(seed).standard_normal(2 * n_samples + 1).tolist()
-    sigma_m = plant.measurement_noise_std
-    sigma_p = plant.process_noise_std
-    q = plant.encoder_quantum
-
-    loop = make_loop(drive)
-    step = loop.step
-    y = 0.0
-    y_meas = quantize(y + sigma_m * z[0], q)
-    velocity = [y]
-    measured = [y_meas]
-    applied = []
-    results = []
-    pending = [0.0] * n_plant  # plant-side queue: u[k-n] .. u[k-1]
-    plant_k = [plants[i] for i in segment_index]
+    ctl_profile = make_profile(drive.service.wire, drive.source)
+    emu_profile = make_profile(drive.service.wire, drive.source)
+    reference = ProfileReference(scenario.reference, ts, drive.control.input_delay_samples)
+    controller = Controller(drive, ctl_profile, reference)
+    emulator = DriveEmulator(scenario, emu_profile, latch=latch, start_enabled=True, seed=seed)
+    channel = unique_virtual_channel()
+    ctl_bus = Transport.virtual(channel, [ctl_profile.feedback_id, ctl_profile.setpoint_id])
+    emu_bus = Transport.virtual(channel, [emu_profile.command_id])
     tick = max(1, n_samples // 100)
-    for k in range(n_samples + 1):
-        res = step(y_meas, reference[k], reference[k + n_ctrl])
-        results.append(res)
-        if n_plant:
-            pending.append(res.command)
-            v = pending.pop(0)
-        else:
-            v = res.command
-        applied.append(v)
-        if k == n_samples:
-            break
-        a, b, d = plant_k[k]
-        y = a * y + b * v + d + sigma_p * z[2 * k + 1]
-        y_meas = y + sigma_m * z[2 * k + 2]
-        if q > 0.0:
-            y_meas = q * round(y_meas / q)  # quantize(), inlined on the hot path
-        velocity.append(y)
-        measured.append(y_meas)
-        if progress is not None and k % tick == 0:
-            progress(k, n_samples)
+    try:
+        for k in range(n_samples + 1):
+            t = k * ts
+            emu_bus.send(*emulator.feedback())
+            while (frame := ctl_bus.recv(0.0)) is not None:
+                for can_id, data in controller.on_frame(frame.can_id, frame.data, t):
+                    ctl_bus.send(can_id, data)
+            while (frame := emu_bus.recv(0.0)) is not None:
+                emulator.on_frame(frame.can_id, frame.data, t)
+            if k == n_samples:
+                break
+            emulator.advance()
+            if progress is not None and k % tick == 0:
+                progress(k, n_samples)
+    finally:
+        ctl_bus.close()
+        emu_bus.close()
     if progress is not None:
         progress(n_samples, n_samples)
+    columns = _columns(controller, emulator, n_samples, ts)
+    summary = summarize(scenario, columns, seed)
+    final = controller.loop.estimator.theta
+    summary["final_estimate"] = {"a": final.a, "b": final.b, "d": final.d}
+    summary["estimator"] = drive.estimator.kind
+    summary["input_delay_samples"] = drive.control.input_delay_samples
+    summary["latch"] = emulator.latch
+    rejected = dict(ctl_profile.rejected())
+    return SimResult(scenario, drive, seed, columns, summary, emulator.latch, rejected)
 
+
+def _columns(
+    controller: Controller, emulator: DriveEmulator, n_samples: int, ts: float
+) -> dict[str, np.ndarray]:
+    samples = controller.samples
+    if len(samples) != n_samples + 1 or samples[0].k != 0:
+        raise RuntimeError(f"the controller processed {len(samples)} of {n_samples + 1} samples")
+    results = [s.result for s in samples]
     fields = [np.array(column, dtype=float) for column in zip(*results, strict=True)]
     result = dict(zip(StepResult._fields, fields, strict=True))
-    truth = np.array(plant_k, dtype=float)
-    columns = {
+    truth = emulator.truth
+    velocity = [row.velocity for row in truth] + [emulator.y]
+    applied = [row.applied_torque for row in truth] + [emulator.applied_now()]
+    plants = np.array([row.plant for row in truth] + [emulator.schedule.at(n_samples * ts)])
+    return {
         "time_s": np.arange(n_samples + 1) * ts,
-        "reference": np.array(reference[: n_samples + 1]),
+        "reference": np.array([s.reference for s in samples]),
         "velocity": np.array(velocity),
-        "velocity_measured": np.array(measured),
+        "velocity_measured": np.array([s.velocity_measured for s in samples]),
         "reference_model": result["reference_model"],
         "control": result["command"],
         "applied_control": np.array(applied),
         "a_hat": result["a_hat"],
         "b_hat": result["b_hat"],
         "d_hat": result["d_hat"],
-        "a_true": truth[:, 0],
-        "b_true": truth[:, 1],
-        "d_true": truth[:, 2],
+        "a_true": plants[:, 0],
+        "b_true": plants[:, 1],
+        "d_true": plants[:, 2],
         "prediction_error": result["prediction_error"],
         "saturated": result["saturated"],
         "adapted": result["adapted"],
     }
-    final = loop.estimator.theta
-    summary = summarize(scenario, columns, seed)
-    summary["final_estimate"] = {"a": final.a, "b": final.b, "d": final.d}
-    summary["estimator"] = drive.estimator.kind
-    summary["input_delay_samples"] = n_ctrl
-    return SimResult(scenario, drive, seed, columns, summary)
 
 
 def summarize(scenario: Scenario, columns: dict[str, np.ndarray], seed: int) -> dict[str, Any]:

@@ -107,7 +107,8 @@ DRIVE_CASES = [
     (
         "estimator:\n  kind",
         "estimator: 3\nx:\n  kind",
-        "x: expected one of sample_time, reference_model, estimator, control, got unknown key 'x'",
+        "x: expected one of sample_time, reference_model, estimator, control, can, wire, "
+        "reference, enable, status_rate, telemetry, can_log, log_interval, got unknown key 'x'",
     ),
     (
         "initial: {a: 0.80, b: 0.35, d: 0.0}",

@@ -68,7 +68,8 @@ def test_sim_columns_obey_the_scenario_semantics() -> None:
     c = simulate(scenario, drive).columns
     # one sample of plant delay: v[k] = u[k-1]
     assert c["applied_control"][0] == 0.0
-    np.testing.assert_array_equal(c["applied_control"][1:], c["control"][:-1])
+    # the drive applies the command it decoded: within the wire's 1e-5 torque resolution
+    np.testing.assert_allclose(c["applied_control"][1:], c["control"][:-1], rtol=0, atol=5.1e-6)
     # the measured velocity is on the encoder grid
     q = scenario.plant.encoder_quantum
     np.testing.assert_allclose(

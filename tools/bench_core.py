@@ -24,8 +24,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from drivectl.build import make_loop  # noqa: E402
 from drivectl.config import load_drive_config, load_scenario  # noqa: E402
-from drivectl.controller import make_loop  # noqa: E402
 from drivectl.sim import simulate  # noqa: E402
 
 

@@ -76,10 +76,9 @@ class E2ESender:
         """Pack values (Crc and AliveCounter slots are overwritten); FrameError if out of range."""
         values[self._crc_i] = 0
         values[self._counter_i] = self.counter
-        data = bytearray(self.layout.pack(values))
-        data[0] = _crc(self._seed, data)
+        data = self.layout.pack(values)
         self.counter = (self.counter + 1) % COUNTER_MODULO
-        return bytes(data)
+        return _crc(self._seed, data).to_bytes(1, "little") + data[1:]
 
 
 class E2EReceiver:

@@ -143,6 +143,7 @@ class DrivectlProfile:
         self._fb_idx = m
         self._cmd_idx = self._maps["TorqueCommand"].indices
         self._sp_idx = self._maps["Setpoint"].indices
+        self._cmd_template = [0.0] * self._maps["TorqueCommand"].width
 
     @classmethod
     def from_dbc(cls, dbc_text: str, node_id: int, max_counter_delta: int = 2) -> DrivectlProfile:
@@ -191,7 +192,9 @@ class DrivectlProfile:
         )
 
     def encode_command(self, torque_nm: float, enable: bool) -> bytes:
-        values = self._maps["TorqueCommand"].to_values((torque_nm, enable))
+        values = self._cmd_template.copy()
+        values[self._cmd_idx[0]] = torque_nm
+        values[self._cmd_idx[1]] = enable
         return self._cmd_tx.seal(values)
 
     def decode_setpoint(self, can_id: int, data: bytes | bytearray) -> Setpoint | None:

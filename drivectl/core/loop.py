@@ -108,6 +108,10 @@ class AdaptiveLoop:
         self._eps = math.nan
         self._adapted = False
 
+    def gap(self) -> None:
+        """Samples were lost: the pending regression no longer pairs y[k-1] with y[k]."""
+        self._has_regressor = False
+
     @property
     def last_command(self) -> float:
         return self._u_prev

@@ -94,18 +94,30 @@ class ReferenceProfile:
 
     def sample(self, sample_time_s: float, count: int) -> list[float]:
         """r(t_k) for t_k = k * sample_time_s, k = 0 .. count-1: ``value_at`` in one pass."""
-        out = []
-        segments = self.segments
-        i = 0
-        start = 0.0
-        for k in range(count):
-            t = k * sample_time_s
-            while i < len(segments) and not t < segments[i].until_s - TIME_EPS_S:
-                start = segments[i].until_s
-                i += 1
-            if i < len(segments):
-                seg = segments[i]
-                out.append(seg.shape.at(t - start, seg.until_s - start))
-            else:
-                out.append(self.value_at(t))
-        return out
+        cursor = ProfileCursor(self)
+        return [cursor.value_at(k * sample_time_s) for k in range(count)]
+
+
+class ProfileCursor:
+    """``value_at`` for times that mostly increase: remembers the current segment."""
+
+    __slots__ = ("_i", "_profile", "_start")
+
+    def __init__(self, profile: ReferenceProfile) -> None:
+        self._profile = profile
+        self._i = 0
+        self._start = 0.0
+
+    def value_at(self, t_s: float) -> float:
+        segments = self._profile.segments
+        if t_s < self._start - TIME_EPS_S:  # went back: start over
+            self._i, self._start = 0, 0.0
+        i = self._i
+        while i < len(segments) and not t_s < segments[i].until_s - TIME_EPS_S:
+            self._start = segments[i].until_s
+            i += 1
+        self._i = i
+        if i == len(segments):
+            return self._profile.value_at(t_s)
+        seg = segments[i]
+        return seg.shape.at(t_s - self._start, seg.until_s - self._start)

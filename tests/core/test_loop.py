@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from drivectl.config import DriveConfig, Scenario, load_drive_config, load_scenario
 from drivectl.core.estimators import NormalizedGradient
-from drivectl.core.loop import AdaptiveLoop, LoopSettings
+from drivectl.core.loop import AdaptiveLoop, LoopSettings, StepResult
 from drivectl.core.reference import ReferenceProfile, Segment, Sine, Sines
 from drivectl.core.reference_model import ReferenceModel
 from drivectl.core.zoh import DiscretePlant, ParameterBox, discretize
@@ -58,19 +58,50 @@ def _delay_case(
     return scenario, drive
 
 
-def test_delay_aware_loop_with_true_parameters_matches_the_model_exactly() -> None:
-    result = simulate(*_delay_case(30.0, 1, TRUE, 0.015))
-    c = result.columns
-    eps = c["prediction_error"][1:]
-    assert np.max(np.abs(eps)) <= 1e-12
+def run_direct(
+    initial: DiscretePlant, control_delay: int, n_samples: int, plant_delay: int = 1
+) -> dict[str, np.ndarray]:
+    """The core loop against the noise-free delayed plant, without the wire (exact floats)."""
+    rm = ReferenceModel.from_time_constant(0.20, 0.02)
+    est = NormalizedGradient(0.55, 1.0, 0.015, BOX, initial)
+    loop = AdaptiveLoop(LoopSettings(rm, 5.0, BOX.b_min, control_delay), est)
+    pending = [0.0] * plant_delay
+    y = 0.0
+    rows = []
+    for k in range(n_samples + 1):
+        r = MULTISINE.value_at(k * 0.02)
+        res = loop.step(y, r, MULTISINE.value_at((k + control_delay) * 0.02))
+        rows.append((y, *res))
+        pending.append(res.command)
+        v = pending.pop(0)
+        y = TRUE.a * y + TRUE.b * v + TRUE.d
+    table = np.array(rows, dtype=float)
+    names = ("velocity", *StepResult._fields)
+    return {name: table[:, i] for i, name in enumerate(names)}
+
+
+def test_delay_aware_core_with_true_parameters_matches_the_model_exactly() -> None:
+    c = run_direct(TRUE, 1, 1500)
+    assert np.max(np.abs(c["prediction_error"][1:])) <= 1e-12
     assert not c["adapted"].any()
     for key, value in zip(("a_hat", "b_hat", "d_hat"), TRUE, strict=True):
         assert np.all(c[key] == value)
-    assert c["saturated"].sum() == 0
+    assert not c["saturated"].any()
     e = c["velocity"] - c["reference_model"]
     am = ReferenceModel.from_time_constant(0.2, 0.02).a_m
     assert np.max(np.abs(e[2:] - am * e[1:-1])) <= 1e-9
     assert np.max(np.abs(e[1:])) > 1e-3  # e[1] = d - b_m r[0] is not zero: a real check
+
+
+def test_delay_aware_pipeline_matches_the_model_to_the_codec_resolution() -> None:
+    result = simulate(*_delay_case(30.0, 1, TRUE, 0.015))
+    c = result.columns
+    # feedback and torque travel at 1e-5 resolution: the prediction stays inside the dead zone
+    assert np.max(np.abs(c["prediction_error"][1:])) <= 5e-5
+    assert not c["adapted"].any()
+    e = c["velocity"] - c["reference_model"]
+    am = ReferenceModel.from_time_constant(0.2, 0.02).a_m
+    assert np.max(np.abs(e[2:] - am * e[1:-1])) <= 5e-5
 
 
 def test_delay_blind_loop_on_a_delayed_plant_mispredicts_and_drifts() -> None:

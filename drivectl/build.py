@@ -1,13 +1,16 @@
-"""Build the core loop from a validated drive config (kept out of core: core knows no config)."""
+"""Build the core loop and the wire profile from a validated config (core knows no config)."""
 
 from __future__ import annotations
 
 import math
 
+from drivectl.codec import DrivectlProfile
 from drivectl.config import DriveConfig, EstimatorConfig
+from drivectl.config_service import WireConfig
 from drivectl.core.estimators import Estimator, NormalizedGradient
 from drivectl.core.loop import AdaptiveLoop, LoopSettings
 from drivectl.core.reference_model import ReferenceModel
+from drivectl.errors import ConfigError, FrameError
 
 
 def make_estimator(cfg: EstimatorConfig) -> Estimator:
@@ -33,3 +36,17 @@ def loop_settings(drive: DriveConfig) -> LoopSettings:
 
 def make_loop(drive: DriveConfig) -> AdaptiveLoop:
     return AdaptiveLoop(loop_settings(drive), make_estimator(drive.estimator))
+
+
+def make_profile(wire: WireConfig, source: str) -> DrivectlProfile:
+    """The wire profile of ``wire`` (reads its DBC file); bad files are ConfigErrors."""
+    try:
+        text = wire.dbc.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(
+            source, "wire.dbc", "a readable DBC file", f"{wire.dbc} ({exc.strerror})"
+        ) from None
+    try:
+        return DrivectlProfile.from_dbc(text, wire.node_id, wire.max_counter_delta)
+    except FrameError as exc:
+        raise ConfigError(source, "wire.dbc", "a DBC with drivectl's messages", str(exc)) from None

@@ -1,0 +1,1 @@
+"""The drive and motor: what ``drivectl emulate`` plays and ``drivectl sim`` runs in-process."""
