@@ -1,4 +1,5 @@
 # drivectl drive config for a drive that latches commands at its next cycle (one sample of delay).
+# Pairs with the delay-1 scenarios (config/scenarios/*-delay1.yaml).
 # Units: seconds, rad/s, the drive's torque command unit (N*m unless the drive scales it).
 sample_time: 0.02              # s; must equal the drive's feedback period
 reference_model: {time_constant: 0.20}   # s; a_m = exp(-Ts/tau_m), b_m = 1 - a_m
@@ -19,3 +20,31 @@ control:
   torque_limit: 5.0            # command saturates at +-torque_limit
   input_delay_samples: 1       # n: u[k] first acts over [t_k+n, t_k+n+1)
   # torque_rate_limit: 250.0   # command units per second (optional)
+
+# --- the daemon (drivectl run); drivectl sim uses its own virtual bus and the scenario's reference
+can:                           # python-can's own can.Bus arguments
+  interface: socketcan
+  channel: vcan0               # can0 on a drive controller
+  # bitrate: 500000
+wire:
+  profile: drivectl            # the wire profile (config/drivectl.dbc)
+  dbc: drivectl.dbc            # relative to this file
+  node_id: 1                   # ids = base + node id (DriveFeedback 0x180 + node, ...)
+  max_counter_delta: 2         # accept one lost frame; a larger counter jump is rejected
+enable: on_start               # on_start | on_setpoint (a Setpoint frame's enable request)
+status_rate: 10.0              # Hz, ControllerStatus frames
+log_interval: 5.0              # s between status log lines (latency p50/p99/max)
+telemetry: null                # CSV path, or null
+can_log: null                  # .log (candump), .asc or .blf, or null
+reference:
+  source: profile              # profile | can (Setpoint frames)
+  profile:                     # the lesson's reference, in time since the loop started
+    - {until: 2.0, constant: 0.0}
+    - {until: 8.0, constant: 6.0}
+    - {until: 14.0, constant: 10.0}
+    - {until: 20.0, constant: 4.0}
+    - {until: 26.0, offset: 7.0, sines: [{amplitude: 2.0, frequency_hz: 0.40}]}
+    - {offset: 7.0, sines: [{amplitude: 1.5, frequency_hz: 0.65}, {amplitude: 0.6, frequency_hz: 1.35}]}
+  setpoint_timeout: 0.1        # s (source: can): older than this a setpoint is stale ...
+  stale_hold: 0.5              # s ... and is held this long ...
+  stale_ramp: 20.0             # rad/s^2 ... then ramped to zero at this rate

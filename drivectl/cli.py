@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from drivectl import __version__
-from drivectl.errors import DrivectlError
+from drivectl.errors import DrivectlError, TransportError
+
+if TYPE_CHECKING:
+    from drivectl.config import DriveConfig
 
 EXIT_USAGE = 2
 
@@ -44,6 +51,89 @@ def cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _with_service(drive: DriveConfig, **changes: Any) -> DriveConfig:
+    return dataclasses.replace(drive, service=dataclasses.replace(drive.service, **changes))
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from drivectl.config import load_drive_config, load_scenario
+    from drivectl.logs import setup_logging
+    from drivectl.service.daemon import run_daemon
+
+    setup_logging()
+    drive = load_drive_config(args.config)
+    if args.telemetry:
+        drive = _with_service(drive, telemetry=Path(args.telemetry))
+    if args.can_log:
+        drive = _with_service(drive, can_log=Path(args.can_log))
+    if not args.emulate:
+        return run_daemon(drive, args.duration)
+    # bench mode: the emulator in a thread on a private virtual bus
+    from drivectl.build import make_profile
+    from drivectl.emulator.runner import run_emulator
+    from drivectl.sim import check_compatible
+    from drivectl.transport import Transport, unique_virtual_channel
+
+    scenario = load_scenario(args.emulate)
+    check_compatible(scenario, drive)
+    channel = unique_virtual_channel("drivectl-bench")
+    drive = _with_service(drive, can={"interface": "virtual", "channel": channel})
+    profile = make_profile(drive.service.wire, drive.source)
+    stop = threading.Event()
+    with Transport.virtual(channel, [profile.command_id]) as bus:
+        thread = threading.Thread(
+            target=run_emulator,
+            args=(scenario, bus, profile),
+            kwargs={"stop": stop, "duration_s": args.duration, "start_enabled": False},
+            daemon=True,
+        )
+        thread.start()
+        try:
+            return run_daemon(drive, args.duration)
+        finally:
+            stop.set()
+            thread.join(2.0)
+
+
+def cmd_emulate(args: argparse.Namespace) -> int:
+    from drivectl.build import make_profile
+    from drivectl.config import load_drive_config, load_scenario
+    from drivectl.emulator.runner import run_emulator
+    from drivectl.logs import setup_logging
+    from drivectl.transport import Transport
+
+    setup_logging()
+    scenario = load_scenario(args.scenario)
+    drive = load_drive_config(args.config)
+    bus = dict(drive.service.can)
+    if args.can_interface:
+        bus["interface"] = args.can_interface
+    if args.can_channel:
+        bus["channel"] = args.can_channel
+    profile = make_profile(drive.service.wire, drive.source)
+    watchdog = max(1, round(args.watchdog_timeout / scenario.sample_time_s))
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    with Transport.open(bus, [profile.command_id]) as transport:
+        run_emulator(
+            scenario,
+            transport,
+            profile,
+            latch=args.latch,
+            watchdog_samples=watchdog,
+            start_enabled=args.start_enabled,
+            truth_path=Path(args.truth) if args.truth else None,
+            duration_s=args.duration,
+            stop=stop,
+        )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="drivectl", description="Adaptive velocity loop for a motor drive over CAN."
@@ -59,6 +149,38 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     sim.add_argument("--seed", type=int, help="override the scenario's seed")
     sim.set_defaults(func=cmd_sim)
+
+    run = sub.add_parser("run", help="the control daemon: close the loop over CAN")
+    run.add_argument(
+        "--config", default="config/drive.yaml", help="drive config (default: %(default)s)"
+    )
+    run.add_argument("--duration", type=float, help="stop after this many seconds")
+    run.add_argument("--telemetry", help="telemetry CSV (overrides the config's telemetry)")
+    run.add_argument("--can-log", help="CAN log: .log (candump), .asc or .blf")
+    run.add_argument(
+        "--emulate",
+        metavar="SCENARIO",
+        help="bench mode: run the emulated drive in a thread on a private virtual bus",
+    )
+    run.set_defaults(func=cmd_run)
+
+    emu = sub.add_parser("emulate", help="play the drive and motor of a scenario on a CAN bus")
+    emu.add_argument("scenario", help="scenario YAML file")
+    emu.add_argument(
+        "--config", default="config/drive.yaml", help="drive config for can: and wire:"
+    )
+    emu.add_argument("--can-interface", help="python-can interface (overrides the config)")
+    emu.add_argument("--can-channel", help="CAN channel (overrides the config)")
+    emu.add_argument(
+        "--latch",
+        choices=("lockstep", "next_sample", "on_receipt"),
+        help="command latching (default from plant.input_delay_samples)",
+    )
+    emu.add_argument("--watchdog-timeout", type=float, default=0.06, help="s (default %(default)s)")
+    emu.add_argument("--start-enabled", action="store_true", help="the drive starts enabled")
+    emu.add_argument("--truth", help="write the ground truth CSV here")
+    emu.add_argument("--duration", type=float, help="s (default: the scenario's duration)")
+    emu.set_defaults(func=cmd_emulate)
     return parser
 
 
@@ -66,6 +188,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         code: int = args.func(args)
+    except TransportError as exc:
+        print(f"drivectl: {exc}", file=sys.stderr)
+        return 1
     except DrivectlError as exc:
         print(str(exc), file=sys.stderr)
         return EXIT_USAGE

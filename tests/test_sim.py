@@ -94,3 +94,23 @@ def test_every_shipped_scenario_runs_with_a_bounded_command() -> None:
         c = simulate(scenario, drive).columns
         assert np.all(np.isfinite(c["control"]))
         assert np.max(np.abs(c["control"])) <= drive.control.torque_limit
+
+
+def test_sim_goes_through_the_wire_without_rejections() -> None:
+    result = simulate(load_scenario(LESSON), load_drive_config(DRIVE))
+    assert result.latch == "lockstep"
+    assert result.rejected == {}
+    # the foundation figure within the codec's resolution (0.5 %)
+    assert result.summary["rms_tracking_error"] == pytest.approx(0.09173, rel=0.005)
+
+
+@pytest.mark.parametrize("name", ["lesson-delay1", "multisine-delay1"])
+def test_delay_aware_setting_predicts_better_on_a_delayed_drive(name: str) -> None:
+    scenario = load_scenario(ROOT / f"config/scenarios/{name}.yaml")
+    aware = simulate(scenario, load_drive_config(ROOT / "config/drive-delay1.yaml"))
+    blind = simulate(scenario, load_drive_config(DRIVE))
+    assert aware.latch == blind.latch == "next_sample"
+    a = aware.summary["rms_prediction_error"]
+    b = blind.summary["rms_prediction_error"]
+    # noise 0.004 and quantum 0.01 put a floor of about 0.007 rad/s under both
+    assert a < 0.7 * b, (a, b)

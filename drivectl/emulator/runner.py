@@ -1,0 +1,119 @@
+"""``drivectl emulate``: the emulated drive in real time on a CAN bus.
+
+DriveFeedback goes out every sample period on an absolute-deadline timer
+(t_k = t_0 + k Ts, so no drift accumulates from sleeping); between deadlines
+it receives TorqueCommand frames and hands them to the emulator with their
+arrival time.  The ground truth goes to a CSV at the end.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import threading
+import time
+from pathlib import Path
+
+from drivectl.codec import DrivectlProfile
+from drivectl.config import Scenario
+from drivectl.emulator.drive import DriveEmulator, Truth
+from drivectl.transport import Transport
+
+log = logging.getLogger("drivectl.emulate")
+
+TRUTH_COLUMNS = (
+    "time_s",
+    "velocity",
+    "velocity_measured",
+    "applied_torque",
+    "a_true",
+    "b_true",
+    "d_true",
+    "enabled",
+    "watchdog_tripped",
+)
+
+
+def write_truth(rows: list[Truth], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(TRUTH_COLUMNS)
+        for r in rows:
+            w.writerow(
+                (
+                    f"{r.time_s:.6f}",
+                    f"{r.velocity:.8g}",
+                    f"{r.velocity_measured:.8g}",
+                    f"{r.applied_torque:.8g}",
+                    f"{r.plant.a:.10g}",
+                    f"{r.plant.b:.10g}",
+                    f"{r.plant.d:.10g}",
+                    int(r.enabled),
+                    int(r.watchdog_tripped),
+                )
+            )
+
+
+def run_emulator(
+    scenario: Scenario,
+    transport: Transport,
+    profile: DrivectlProfile,
+    *,
+    latch: str | None = None,
+    watchdog_samples: int = 3,
+    start_enabled: bool = False,
+    truth_path: Path | None = None,
+    duration_s: float | None = None,
+    stop: threading.Event | None = None,
+) -> DriveEmulator:
+    emulator = DriveEmulator(
+        scenario,
+        profile,
+        latch=latch,
+        watchdog_samples=watchdog_samples,
+        start_enabled=start_enabled,
+    )
+    ts = scenario.sample_time_s
+    n_samples = round((duration_s if duration_s is not None else scenario.duration_s) / ts)
+    stop = stop or threading.Event()
+    log.info(
+        "emulating %s on %s: node %d, latch %s (input delay %d), Ts %.4g s, %d samples",
+        scenario.name,
+        transport.name,
+        profile.node_id,
+        emulator.latch,
+        emulator.input_delay_samples,
+        ts,
+        n_samples,
+    )
+    monotonic = time.monotonic
+    t0 = monotonic()
+    overruns = 0
+    transport.send(*emulator.feedback())
+    for k in range(n_samples):
+        deadline = t0 + (k + 1) * ts
+        while not stop.is_set():
+            remaining = deadline - monotonic()
+            if remaining <= 0.0:
+                break
+            frame = transport.recv(remaining)
+            if frame is not None and not frame.is_error:
+                emulator.on_frame(frame.can_id, frame.data, monotonic() - t0)
+        if stop.is_set():
+            break
+        if monotonic() - deadline > ts:
+            overruns += 1
+        emulator.advance()
+        transport.send(*emulator.feedback())
+    log.info(
+        "emulation ended after %d samples: %d late deadlines, %d commands rejected, watchdog %s",
+        emulator.k,
+        overruns,
+        emulator.commands_rejected,
+        "tripped" if emulator.tripped else "ok",
+    )
+    if truth_path is not None:
+        write_truth(emulator.truth, truth_path)
+        log.info("ground truth: %d rows in %s", len(emulator.truth), truth_path)
+    return emulator

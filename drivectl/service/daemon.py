@@ -1,0 +1,197 @@
+"""``drivectl run``: the real-time shell around the per-sample controller.
+
+Event-driven per frame: receive -> ``Controller.on_frame`` -> send, then,
+in the slack before the next frame, telemetry, the CAN log and the periodic
+status line.  After start-up the garbage collector is frozen and disabled;
+young generations are collected only right after a send, once a second.
+On stop (SIGTERM, SIGINT or the stop event) it sends zero torque with enable
+off twice, a sample apart, flushes and returns 0.
+"""
+
+from __future__ import annotations
+
+import gc
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+
+from drivectl.build import make_profile
+from drivectl.config import DriveConfig
+from drivectl.service.controller import Controller
+from drivectl.service.latency import LatencyWindow
+from drivectl.service.reference_source import make_reference
+from drivectl.service.telemetry import Telemetry
+from drivectl.transport import CanLog, Transport
+
+log = logging.getLogger("drivectl.run")
+
+RECV_POLL_S = 0.02  # longest wait before the stop flag is looked at again
+GC_EVERY_S = 1.0
+
+
+@dataclass
+class RunStats:
+    frames_received: int = 0
+    samples: int = 0
+    commands_sent: int = 0
+    latency_reports: list[tuple[int, float, float, float]] = field(default_factory=list)
+
+
+class Daemon:
+    def __init__(
+        self,
+        drive: DriveConfig,
+        transport: Transport | None = None,
+        stop: threading.Event | None = None,
+    ) -> None:
+        self.drive = drive
+        self.profile = make_profile(drive.service.wire, drive.source)
+        reference = make_reference(
+            drive.service.reference, drive.sample_time_s, drive.control.input_delay_samples
+        )
+        self.controller = Controller(drive, self.profile, reference)
+        p = self.profile
+        self.transport = transport or Transport.open(
+            drive.service.can, [p.feedback_id, p.setpoint_id]
+        )
+        self.stop = stop or threading.Event()
+        self.stats = RunStats()
+        self.latency = LatencyWindow()
+
+    def run(self, duration_s: float | None = None) -> int:
+        svc = self.drive.service
+        ts = self.drive.sample_time_s
+        telemetry = Telemetry(svc.telemetry) if svc.telemetry else None
+        can_log = CanLog(svc.can_log, self.transport.name or "can0") if svc.can_log else None
+        controller = self.controller
+        transport = self.transport
+        stats = self.stats
+        latency = self.latency
+        clock = time.perf_counter
+        monotonic = time.monotonic
+        p = self.profile
+        log.info(
+            "started: bus %s, node %d, feedback 0x%03X -> command 0x%03X, Ts %.4g s, "
+            "estimator %s, input_delay_samples %d",
+            transport.name,
+            p.node_id,
+            p.feedback_id,
+            p.command_id,
+            ts,
+            self.drive.estimator.kind,
+            self.drive.control.input_delay_samples,
+        )
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        start = monotonic()
+        next_status = start + svc.log_interval_s
+        last_gc = start
+        bus_state = transport.state
+        try:
+            while not self.stop.is_set():
+                now = monotonic()
+                if duration_s is not None and now - start >= duration_s:
+                    break
+                frame = transport.recv(RECV_POLL_S)
+                if frame is not None:
+                    t_rx = clock()
+                    stats.frames_received += 1
+                    if not frame.is_error:
+                        n_before = len(controller.samples)
+                        out = controller.on_frame(frame.can_id, frame.data, monotonic() - start)
+                        deadline = monotonic() + ts
+                        for can_id, data in out:
+                            if transport.send(can_id, data, deadline):
+                                stats.commands_sent += can_id == p.command_id
+                        latency_us = (clock() - t_rx) * 1e6
+                        # the slack: everything below is off the receive-to-send path
+                        if len(controller.samples) > n_before:
+                            stats.samples += 1
+                            latency.add(latency_us)
+                            if telemetry is not None:
+                                telemetry.add(controller.samples[-1], latency_us)
+                        if len(controller.samples) > 4096:
+                            del controller.samples[:2048]
+                        if can_log is not None:
+                            can_log.write(frame.can_id, frame.data, frame.timestamp_s, True)
+                            for can_id, data in out:
+                                can_log.write(can_id, data, time.time(), False)
+                    for event in controller.events:
+                        log.info("%s", event)
+                    controller.events.clear()
+                now = monotonic()
+                if transport.state != bus_state:
+                    bus_state = transport.state
+                    log.warning("bus state: %s", bus_state)
+                if telemetry is not None:
+                    telemetry.maybe_flush(now)
+                if now - last_gc >= GC_EVERY_S:
+                    gc.collect(1)
+                    last_gc = now
+                if now >= next_status:
+                    next_status = now + svc.log_interval_s
+                    self._status_line(now - start)
+        finally:
+            self._shutdown(ts, can_log)
+            if telemetry is not None:
+                telemetry.close()
+                log.info("telemetry: %d rows in %s", telemetry.rows_written, telemetry.path)
+            if can_log is not None:
+                can_log.close()
+            gc.enable()
+            gc.unfreeze()
+        return 0
+
+    def _status_line(self, elapsed_s: float) -> None:
+        n, p50, p99, peak = self.latency.summary()
+        self.stats.latency_reports.append((n, p50, p99, peak))
+        est = self.controller.loop.estimator
+        rejected = sum(self.profile.rejected().values())
+        log.info(
+            "status: %s, %d samples (%.1f/s), latency p50 %.0f us p99 %.0f us max %.0f us, "
+            "a %.5f b %.5f d %.5f, rejected frames %d, send failures %d, bus %s",
+            "running" if self.controller.running else "waiting",
+            self.stats.samples,
+            n / self.drive.service.log_interval_s,
+            p50,
+            p99,
+            peak,
+            est.a,
+            est.b,
+            est.d,
+            rejected,
+            self.transport.send_failures,
+            self.transport.state,
+        )
+
+    def _shutdown(self, ts: float, can_log: CanLog | None) -> None:
+        """Zero torque, enable off, twice a sample apart."""
+        for i in range(2):
+            can_id, data = self.controller.stop_frame()
+            self.transport.send(can_id, data, time.monotonic() + ts)
+            if can_log is not None:
+                can_log.write(can_id, data, time.time(), False)
+            if i == 0:
+                time.sleep(ts)
+        log.info("stopped: zero torque, enable off sent twice")
+
+
+def run_daemon(drive: DriveConfig, duration_s: float | None = None) -> int:
+    """The CLI's entry: SIGTERM and SIGINT set the stop flag."""
+    import signal
+
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: object) -> None:
+        log.info("signal %s: stopping", signal.Signals(signum).name)
+        stop.set()
+
+    daemon = Daemon(drive, stop=stop)
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        return daemon.run(duration_s)
+    finally:
+        daemon.transport.close()

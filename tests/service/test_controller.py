@@ -1,0 +1,127 @@
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from drivectl.codec import DrivectlProfile, DriveFeedback, Setpoint, compile_dbc
+from drivectl.config import DriveConfig, load_drive_config
+from drivectl.core.reference import Constant, ReferenceProfile, Segment
+from drivectl.service.controller import Controller
+from drivectl.service.reference_source import ProfileReference, SetpointReference
+
+ROOT = Path(__file__).resolve().parents[2]
+LAYOUTS = compile_dbc((ROOT / "config/drivectl.dbc").read_text())
+DRIVE = load_drive_config(ROOT / "config/drive.yaml")
+STEP = ReferenceProfile((Segment(float("inf"), Constant(5.0)),))
+
+
+class Wire:
+    def __init__(self, drive: DriveConfig = DRIVE, setpoints: bool = False) -> None:
+        self.drive_side = DrivectlProfile(LAYOUTS, 1)
+        ref = (
+            SetpointReference(drive.service.reference)
+            if setpoints
+            else ProfileReference(STEP, 0.02, drive.control.input_delay_samples)
+        )
+        self.ctl = Controller(drive, DrivectlProfile(LAYOUTS, 1), ref)
+        self.host = DrivectlProfile(LAYOUTS, 1)
+
+    def feed(self, y: float = 0.0, enabled: bool = True, t: float = 0.0, **flags: bool):  # type: ignore[no-untyped-def]
+        fb = DriveFeedback(
+            y,
+            enabled,
+            flags.get("fault", False),
+            flags.get("watchdog", False),
+            False,
+            flags.get("delay", 0),
+            0,
+        )
+        out = self.ctl.on_frame(0x181, self.drive_side.encode_feedback(fb), t)
+        return [self.drive_side.decode_command(i, d) for i, d in out if i == 0x201]
+
+
+def test_no_torque_before_the_drive_reports_enabled() -> None:
+    w = Wire()
+    assert w.ctl.on_frame(0x201, b"\x00" * 8, 0.0) == []  # not a feedback id: nothing
+    (cmd,) = w.feed(enabled=False)
+    assert cmd is not None and cmd.enable and cmd.torque_nm == 0.0
+    assert not w.ctl.samples
+    (cmd,) = w.feed(enabled=True)
+    assert cmd is not None and cmd.torque_nm > 0.0
+    assert len(w.ctl.samples) == 1 and w.ctl.samples[0].k == 0
+
+
+def test_enable_on_setpoint_waits_for_the_request() -> None:
+    drive = dataclasses.replace(
+        DRIVE,
+        service=dataclasses.replace(
+            DRIVE.service,
+            enable="on_setpoint",
+            reference=dataclasses.replace(DRIVE.service.reference, source="can"),
+        ),
+    )
+    w = Wire(drive, setpoints=True)
+    (cmd,) = w.feed()
+    assert cmd is not None and not cmd.enable and cmd.torque_nm == 0.0
+    w.ctl.on_frame(0x301, w.host.encode_setpoint(Setpoint(3.0, True, False)), 0.01)
+    (cmd,) = w.feed(t=0.02)
+    assert cmd is not None and cmd.enable and cmd.torque_nm > 0.0
+    assert w.ctl.samples[-1].reference == 3.0
+
+
+def test_a_drive_fault_or_watchdog_is_acknowledged_with_enable_off() -> None:
+    w = Wire()
+    w.feed()
+    (cmd,) = w.feed(watchdog=True, enabled=False)
+    assert cmd is not None and not cmd.enable and cmd.torque_nm == 0.0
+    assert not w.ctl.running
+    assert any("watchdog" in e for e in w.ctl.events)
+
+
+def test_status_frames_at_the_configured_rate() -> None:
+    w = Wire()
+    sent = []
+    for k in range(50):
+        fb = DriveFeedback(0.0, True, False, False, False, 0, 0)
+        sent += [i for i, _ in w.ctl.on_frame(0x181, w.drive_side.encode_feedback(fb), k * 0.02)]
+    assert sent.count(0x201) == 50
+    assert sent.count(0x281) == 10  # 10 Hz over 1 s of 50 Hz samples
+
+
+def test_warns_when_the_drive_announces_another_delay() -> None:
+    w = Wire()
+    w.feed(delay=1)
+    assert any("input_delay_samples is 0 but the drive announces 1" in e for e in w.ctl.events)
+
+
+def test_a_lost_frame_drops_the_broken_regression() -> None:
+    w = Wire()
+    w.feed(1.0)
+    w.feed(1.1)
+    fb = DriveFeedback(1.2, True, False, False, False, 0, 0)
+    w.drive_side.encode_feedback(fb)  # this one is lost on the way
+    w.ctl.on_frame(0x181, w.drive_side.encode_feedback(fb), 0.06)
+    assert (
+        w.ctl.samples[-1].result.prediction_error != w.ctl.samples[-1].result.prediction_error
+    )  # nan
+    assert w.ctl.profile.feedback_lost == 1
+
+
+def test_bad_frames_send_nothing_and_are_counted() -> None:
+    w = Wire()
+    assert w.ctl.on_frame(0x181, b"\x00" * 8, 0.0) == []
+    assert w.ctl.profile.rejected()["DriveFeedback.bad_crc"] == 1
+
+
+def test_stale_setpoint_holds_then_ramps_to_zero() -> None:
+    ref = SetpointReference(DRIVE.service.reference)  # timeout 0.1, hold 0.5, ramp 20
+    assert ref.at(0, 0.0) == (0.0, 0.0)
+    ref.on_setpoint(Setpoint(10.0, True, False), 1.0)
+    assert ref.at(0, 1.05)[0] == 10.0
+    assert ref.at(0, 1.55)[0] == 10.0  # stale, held
+    assert ref.at(0, 1.6 + 0.25)[0] == pytest.approx(5.0)
+    assert ref.at(0, 3.0)[0] == 0.0
+    ref.on_setpoint(Setpoint(-4.0, True, False), 3.0)
+    assert ref.at(0, 3.6 + 0.1)[0] == pytest.approx(-2.0)
