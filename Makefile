@@ -29,6 +29,7 @@ test: lint
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python tools/bench_core.py
+	$(BIN)/python tools/bench_loop.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -1,4 +1,4 @@
-"""Benchmark: per-sample cost of the core step, a NumPy baseline, and the simulator's rate.
+"""Benchmark: per-sample cost of the core step against a NumPy baseline.
 
     .venv/bin/python tools/bench_core.py [--steps N]
 
@@ -6,7 +6,8 @@ Each step is timed on its own with time.perf_counter_ns (the figure includes
 the timer's own cost, printed as "timer overhead").  Inputs are the measured
 velocities and references of the lesson scenario, replayed in a cycle.  The
 baseline is the lesson's loop body as written with NumPy arrays (theta and psi
-as arrays, ``@`` for the prediction, ``np.clip`` for the projection).
+as arrays, ``@`` for the prediction, ``np.clip`` for the projection).  The
+simulator's rate is measured by tools/bench_loop.py.
 """
 
 from __future__ import annotations
@@ -95,15 +96,6 @@ def main() -> None:
             f"p99 {percentile(ns, 0.99) / 1e3:.3f} us"
         )
     print(f"speed-up (median)          {statistics.median(base) / statistics.median(core):.1f}x")
-
-    long = load_scenario(ROOT / "config/scenarios/lesson.yaml")
-    runs = 20
-    t0 = time.perf_counter()
-    for i in range(runs):
-        simulate(long, drive, seed=i)
-    elapsed = time.perf_counter() - t0
-    rate = runs * (long.samples + 1) / elapsed
-    print(f"simulator                  {rate:,.0f} samples/s ({runs} lesson runs, {elapsed:.2f} s)")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,132 @@
+"""Benchmark: the daemon's per-sample path without the bus, the simulator's rate, the stop time.
+
+    .venv/bin/python tools/bench_loop.py [--frames N]
+
+1. ``Controller.on_frame`` on pre-encoded DriveFeedback frames (decode and
+   validate -> core step -> encode the command, with the 10 Hz status frame),
+   each call timed with perf_counter_ns; median and p99.
+2. ``drivectl sim`` throughput through the whole pipeline (virtual bus, both
+   codecs, emulator) on the lesson scenario stretched to 300 s, and the set-up
+   time of one run.
+3. SIGTERM to exit of ``drivectl run --emulate`` (a real process), median of 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import gc
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from drivectl.build import make_profile  # noqa: E402
+from drivectl.codec import DriveFeedback  # noqa: E402
+from drivectl.config import load_drive_config, load_scenario  # noqa: E402
+from drivectl.service.controller import Controller  # noqa: E402
+from drivectl.service.reference_source import ProfileReference  # noqa: E402
+from drivectl.sim import simulate  # noqa: E402
+
+
+def per_sample(frames: int) -> list[int]:
+    drive = load_drive_config(ROOT / "config/drive.yaml")
+    scenario = load_scenario(ROOT / "config/scenarios/lesson.yaml")
+    lesson = simulate(scenario, drive).columns["velocity_measured"].tolist()
+    drive_side = make_profile(drive.service.wire, drive.source)
+    data = [
+        drive_side.encode_feedback(
+            DriveFeedback(lesson[k % len(lesson)], True, False, False, False, 0, 0)
+        )
+        for k in range(frames)
+    ]
+    ctl = Controller(
+        drive,
+        make_profile(drive.service.wire, drive.source),
+        ProfileReference(scenario.reference, drive.sample_time_s, 0),
+    )
+    fid = ctl.profile.feedback_id
+    clock = time.perf_counter_ns
+    out = [0] * frames
+    gc.collect()
+    gc.disable()
+    for k, frame in enumerate(data):
+        t = k * 0.02
+        t0 = clock()
+        ctl.on_frame(fid, frame, t)
+        out[k] = clock() - t0
+        if len(ctl.samples) > 4096:
+            del ctl.samples[:2048]
+    gc.enable()
+    assert ctl.profile.rejected_total() == 0
+    out.sort()
+    return out
+
+
+def sim_rate() -> tuple[float, float, int]:
+    drive = load_drive_config(ROOT / "config/drive.yaml")
+    lesson = load_scenario(ROOT / "config/scenarios/lesson.yaml")
+    t0 = time.perf_counter()
+    simulate(dataclasses.replace(lesson, duration_s=2.02), drive)  # 101 samples
+    setup = time.perf_counter() - t0
+    long = dataclasses.replace(lesson, duration_s=300.0)
+    t0 = time.perf_counter()
+    simulate(long, drive)
+    return (long.samples + 1) / (time.perf_counter() - t0), setup, long.samples + 1
+
+
+def stop_time() -> float:
+    cmd = [
+        sys.executable,
+        "-m",
+        "drivectl",
+        "run",
+        "--config",
+        "config/drive.yaml",
+        "--emulate",
+        "config/scenarios/lesson.yaml",
+    ]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True, env=env)
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        if "adaptive loop running" in line:
+            break
+    time.sleep(0.5)
+    t0 = time.perf_counter()
+    proc.send_signal(signal.SIGTERM)
+    proc.stderr.read()
+    code = proc.wait(10)
+    elapsed = time.perf_counter() - t0
+    assert code == 0, code
+    return elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=100_000)
+    args = parser.parse_args()
+    ns = per_sample(args.frames)
+    print(f"daemon path per sample       {args.frames} frames (decode -> step -> encode)")
+    p99 = ns[int(0.99 * len(ns))]
+    print(
+        f"  median {statistics.median(ns) / 1e3:.2f} us   p99 {p99 / 1e3:.2f} us"
+        f"   max {ns[-1] / 1e3:.1f} us"
+    )
+    rate, setup, n = sim_rate()
+    print(
+        f"simulator (pipeline)         {rate:,.0f} samples/s over {n} samples; "
+        f"a 101-sample run {setup * 1e3:.0f} ms"
+    )
+    stops = sorted(stop_time() for _ in range(3))
+    print(f"SIGTERM to exit              median {stops[1]:.3f} s  (max {stops[-1]:.3f} s of 3)")
+
+
+if __name__ == "__main__":
+    main()
