@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 PIP    := $(BIN)/python -m pip --disable-pip-version-check -q
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean system-deps
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,7 +24,10 @@ lint: $(VENV)/.installed-test
 	$(BIN)/ruff check drivectl tests tools
 	$(BIN)/mypy
 
-test: lint
+system-deps:
+	@sh tools/install-system-deps.sh
+
+test: lint system-deps
 	$(BIN)/pytest
 
 bench: $(VENV)/.installed-test
