@@ -129,6 +129,7 @@ def cmd_emulate(args: argparse.Namespace) -> int:
             start_enabled=args.start_enabled,
             truth_path=Path(args.truth) if args.truth else None,
             duration_s=args.duration,
+            forever=args.forever,
             stop=stop,
         )
     return 0
@@ -180,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     emu.add_argument("--start-enabled", action="store_true", help="the drive starts enabled")
     emu.add_argument("--truth", help="write the ground truth CSV here")
     emu.add_argument("--duration", type=float, help="s (default: the scenario's duration)")
+    emu.add_argument("--forever", action="store_true", help="run until stopped (a bench)")
     emu.set_defaults(func=cmd_emulate)
     return parser
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import logging
+import sys
 import threading
 import time
 from pathlib import Path
@@ -65,6 +66,7 @@ def run_emulator(
     start_enabled: bool = False,
     truth_path: Path | None = None,
     duration_s: float | None = None,
+    forever: bool = False,
     stop: threading.Event | None = None,
 ) -> DriveEmulator:
     emulator = DriveEmulator(
@@ -76,22 +78,26 @@ def run_emulator(
     )
     ts = scenario.sample_time_s
     n_samples = round((duration_s if duration_s is not None else scenario.duration_s) / ts)
+    if forever:
+        n_samples = sys.maxsize  # until stopped; the last plant segment holds
     stop = stop or threading.Event()
+    length = "until stopped" if forever else f"{n_samples} samples"
     log.info(
-        "emulating %s on %s: node %d, latch %s (input delay %d), Ts %.4g s, %d samples",
+        "emulating %s on %s: node %d, latch %s (input delay %d), Ts %.4g s, %s",
         scenario.name,
         transport.name,
         profile.node_id,
         emulator.latch,
         emulator.input_delay_samples,
         ts,
-        n_samples,
+        length,
     )
     monotonic = time.monotonic
     t0 = monotonic()
     overruns = 0
     transport.send(*emulator.feedback())
-    for k in range(n_samples):
+    k = -1
+    while (k := k + 1) < n_samples:
         deadline = t0 + (k + 1) * ts
         while not stop.is_set():
             remaining = deadline - monotonic()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import gc
 import logging
+import os
 import threading
 import time
 from dataclasses import dataclass, field
@@ -21,6 +22,7 @@ from drivectl.config import DriveConfig
 from drivectl.service.controller import Controller
 from drivectl.service.latency import LatencyWindow
 from drivectl.service.reference_source import make_reference
+from drivectl.service.sdnotify import Notifier, WatchdogPolicy
 from drivectl.service.telemetry import Telemetry
 from drivectl.transport import CanLog, Transport
 
@@ -44,6 +46,7 @@ class Daemon:
         drive: DriveConfig,
         transport: Transport | None = None,
         stop: threading.Event | None = None,
+        notifier: Notifier | None = None,
     ) -> None:
         self.drive = drive
         self.profile = make_profile(drive.service.wire, drive.source)
@@ -58,6 +61,8 @@ class Daemon:
         self.stop = stop or threading.Event()
         self.stats = RunStats()
         self.latency = LatencyWindow()
+        self.notifier = notifier or Notifier.from_env()
+        self._stall_after_s = _test_stall_after()
 
     def run(self, duration_s: float | None = None) -> int:
         svc = self.drive.service
@@ -89,13 +94,26 @@ class Daemon:
         next_status = start + svc.log_interval_s
         last_gc = start
         bus_state = transport.state
+        notifier = self.notifier
+        watchdog = WatchdogPolicy(notifier.watchdog_usec)
+        ready_ns = time.clock_gettime_ns(time.CLOCK_MONOTONIC)
+        if notifier.ready("waiting for drive feedback"):
+            log.info("sd_notify: READY=1 at monotonic %d us", ready_ns // 1000)
+        stall_at = None if self._stall_after_s is None else start + self._stall_after_s
         try:
             while not self.stop.is_set():
                 now = monotonic()
                 if duration_s is not None and now - start >= duration_s:
                     break
+                if watchdog.due(now, stats.samples, controller.running):
+                    notifier.watchdog()
                 frame = transport.recv(RECV_POLL_S)
                 if frame is not None:
+                    if stall_at is not None and now >= stall_at:
+                        log.warning("test fault: the loop stalls now (DRIVECTL_TEST_FAULT)")
+                        while not self.stop.is_set():
+                            time.sleep(0.05)
+                        break
                     t_rx = clock()
                     stats.frames_received += 1
                     if not frame.is_error:
@@ -134,6 +152,7 @@ class Daemon:
                     next_status = now + svc.log_interval_s
                     self._status_line(now - start)
         finally:
+            notifier.stopping()
             self._shutdown(ts, can_log)
             if telemetry is not None:
                 telemetry.close()
@@ -149,6 +168,11 @@ class Daemon:
         self.stats.latency_reports.append((n, p50, p99, peak))
         est = self.controller.loop.estimator
         rejected = sum(self.profile.rejected().values())
+        state = "running" if self.controller.running else "waiting for the drive"
+        self.notifier.status(
+            f"{state}, {n / self.drive.service.log_interval_s:.1f} samples/s, "
+            f"bus {self.transport.state}"
+        )
         log.info(
             "status: %s, %d samples (%.1f/s), latency p50 %.0f us p99 %.0f us max %.0f us, "
             "a %.5f b %.5f d %.5f, rejected frames %d, send failures %d, bus %s",
@@ -176,6 +200,14 @@ class Daemon:
             if i == 0:
                 time.sleep(ts)
         log.info("stopped: zero torque, enable off sent twice")
+
+
+def _test_stall_after() -> float | None:
+    """A test-only fault switch: DRIVECTL_TEST_FAULT=stall-after:SECONDS stalls the loop."""
+    fault = os.environ.get("DRIVECTL_TEST_FAULT", "")
+    if fault.startswith("stall-after:"):
+        return float(fault.split(":", 1)[1])
+    return None
 
 
 def run_daemon(drive: DriveConfig, duration_s: float | None = None) -> int:

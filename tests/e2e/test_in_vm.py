@@ -29,7 +29,7 @@ def test_e2e_suite_in_the_vm() -> None:
     vm = _vm_module()
     try:
         result = vm.run_in_vm(
-            f"{sys.executable} -m pytest -q -p no:cacheprovider tests/e2e -k 'not in_the_vm'",
+            f"{sys.executable} -m pytest -q -p no:cacheprovider tests/e2e/test_vcan.py",
             timeout_s=900,
             env={"CI": os.environ.get("CI", "")},
         )

@@ -215,6 +215,28 @@ def build() -> tuple[Path, Path]:
     return vmlinuz, initramfs(modules)
 
 
+SYSTEMD_MASK = (
+    "systemd-tmpfiles-setup.service",
+    "systemd-tmpfiles-setup-dev.service",
+    "systemd-tmpfiles-clean.timer",
+    "systemd-update-utmp.service",
+    "systemd-random-seed.service",
+    "systemd-journal-flush.service",
+    "apt-daily.timer",
+    "apt-daily-upgrade.timer",
+    "man-db.timer",
+    "e2scrub_all.timer",
+    "fstrim.timer",
+    "getty.target",
+    "serial-getty@ttyS0.service",
+    "systemd-logind.service",
+    "cron.service",
+    "systemd-networkd.service",
+    "systemd-resolved.service",
+    "systemd-timesyncd.service",
+)
+
+
 def boot(io_dir: Path, mode: str, timeout_s: float) -> tuple[str, float]:
     """Boot the VM with io_dir as /vmio; return the console output and the seconds taken."""
     vmlinuz, initrd = build()
@@ -226,7 +248,7 @@ def boot(io_dir: Path, mode: str, timeout_s: float) -> tuple[str, float]:
         "-initrd",
         str(initrd),
         "-append",
-        f"console=ttyS0 quiet panic=-1 drivectl.mode={mode}",
+        _cmdline(mode),
         "-virtfs",
         "local,path=/,mount_tag=hostroot,security_model=passthrough,readonly=on,multidevs=remap",
         "-virtfs",
@@ -246,6 +268,52 @@ def boot(io_dir: Path, mode: str, timeout_s: float) -> tuple[str, float]:
         )
         console += f"\nvcan-vm: timed out after {timeout_s:.0f} s"
     return console, time.monotonic() - start
+
+
+def _cmdline(mode: str) -> str:
+    line = f"console=ttyS0 quiet panic=-1 drivectl.mode={mode}"
+    if mode == "systemd":
+        line += " systemd.show_status=false"
+    return line
+
+
+def run_systemd_in_vm(prepare: str, test: str, *, timeout_s: float = 600.0) -> tuple[Path, Result]:
+    """Boot systemd as PID 1; ``prepare`` runs in the new root first (install units),
+    ``test`` runs as the oneshot unit drivectl-vmtest.service, then the VM powers off.
+
+    The default target is drivectl-vmtest.target (basic.target and the test only),
+    and the slow units of sysinit are masked, in the VM's own overlay.
+
+    Returns a directory with what the test left in /vmio (the caller deletes it).
+    """
+    CACHE.mkdir(parents=True, exist_ok=True)
+    io_dir = Path(tempfile.mkdtemp(dir=CACHE, prefix="systemd-"))
+    (io_dir / "prepare.sh").write_text(
+        "set -e\n"
+        f"{prepare}\n"
+        "cd /etc/systemd/system\n"
+        + "".join(f"ln -sf /dev/null {u}\n" for u in SYSTEMD_MASK)
+        + "cat > drivectl-vmtest.target <<'UNIT'\n"
+        "[Unit]\nDescription=drivectl VM test (boots nothing else)\n"
+        "Requires=basic.target drivectl-vmtest.service\nAfter=basic.target\nAllowIsolate=yes\n"
+        "UNIT\n"
+        "cat > drivectl-vmtest.service <<'UNIT'\n"
+        "[Unit]\nDescription=drivectl VM test\nAfter=basic.target systemd-journald.service\n"
+        "[Service]\nType=oneshot\nExecStart=/bin/sh /vmio/test.sh\n"
+        "UNIT\n"
+        "ln -sf /etc/systemd/system/drivectl-vmtest.target default.target\n"
+    )
+    (io_dir / "test.sh").write_text(
+        "export PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin\n"
+        f"cd {shlex.quote(str(ROOT))}\n"
+        f"( {test}\n) > /vmio/output 2>&1\n"
+        "echo $? > /vmio/rc\nsync\nsystemctl poweroff --force --force\n"
+    )
+    console, seconds = boot(io_dir, "systemd", timeout_s)
+    rc_file = io_dir / "rc"
+    output = (io_dir / "output").read_text(errors="replace") if (io_dir / "output").exists() else ""
+    rc = int(rc_file.read_text().strip()) if rc_file.exists() else 124
+    return io_dir, Result(rc, output, console, seconds)
 
 
 def run_in_vm(

@@ -1,0 +1,161 @@
+"""sd_notify against a real AF_UNIX datagram socket; the watchdog policy; the daemon's messages."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from drivectl.build import make_profile
+from drivectl.config import load_drive_config, load_scenario
+from drivectl.emulator.runner import run_emulator
+from drivectl.service.daemon import Daemon
+from drivectl.service.sdnotify import Notifier, WatchdogPolicy
+from drivectl.transport import Transport, unique_virtual_channel
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def listener(tmp_path: Path, abstract: bool) -> tuple[socket.socket, str]:
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    if abstract:
+        name = f"drivectl-test-{os.getpid()}-{time.monotonic_ns()}"
+        sock.bind("\0" + name)
+        return sock, "@" + name
+    path = str(tmp_path / "notify.sock")
+    sock.bind(path)
+    return sock, path
+
+
+def drain(sock: socket.socket) -> list[tuple[float, str]]:
+    sock.setblocking(False)
+    out = []
+    while True:
+        try:
+            out.append((time.monotonic(), sock.recv(4096).decode()))
+        except BlockingIOError:
+            return out
+
+
+@pytest.mark.parametrize("abstract", [False, True], ids=["path", "abstract"])
+def test_messages_reach_a_real_socket(tmp_path: Path, abstract: bool) -> None:
+    sock, address = listener(tmp_path, abstract)
+    with sock:
+        n = Notifier.from_env({"NOTIFY_SOCKET": address, "WATCHDOG_USEC": "2000000"})
+        assert n.enabled and n.watchdog_usec == 2_000_000
+        assert n.ready("waiting")
+        assert n.watchdog()
+        assert n.status("running, 50.0 samples/s")
+        assert n.stopping()
+        n.close()
+        messages = [m for _, m in drain(sock)]
+    assert messages[0].split("\n")[:2] == ["READY=1", "STATUS=waiting"]
+    assert f"MAINPID={os.getpid()}" in messages[0]
+    assert messages[1:] == [
+        "WATCHDOG=1",
+        "STATUS=running, 50.0 samples/s",
+        "STOPPING=1\nSTATUS=stopping",
+    ]
+
+
+def test_without_systemd_the_notifier_is_inert() -> None:
+    n = Notifier.from_env({})
+    assert not n.enabled and n.watchdog_usec is None
+    assert not n.ready("x") and not n.watchdog()
+
+
+def test_watchdog_for_another_pid_is_ignored() -> None:
+    n = Notifier.from_env({"WATCHDOG_USEC": "1000000", "WATCHDOG_PID": "1"})
+    assert n.watchdog_usec is None
+
+
+def test_watchdog_policy_pings_at_half_the_period_only_while_samples_flow() -> None:
+    w = WatchdogPolicy(1_000_000)  # pings every 0.5 s
+    assert w.due(0.0, 0, expecting_samples=False)
+    assert not w.due(0.3, 0, expecting_samples=False)
+    assert w.due(0.5, 0, expecting_samples=False)  # waiting for a drive is not a stall
+    assert w.due(1.0, 25, expecting_samples=True)
+    assert not w.due(1.5, 25, expecting_samples=True)  # running, no new sample: stalled
+    assert not w.due(2.5, 25, expecting_samples=True)
+    assert w.due(2.6, 26, expecting_samples=True)
+    assert not WatchdogPolicy(None).due(100.0, 1, expecting_samples=True)
+
+
+def run_daemon_with_socket(
+    tmp_path: Path, seconds: float, monkeypatch: pytest.MonkeyPatch, stall_after_s: float | None
+) -> list[tuple[float, str]]:
+    if stall_after_s is not None:
+        monkeypatch.setenv("DRIVECTL_TEST_FAULT", f"stall-after:{stall_after_s}")
+    sock, address = listener(tmp_path, abstract=True)
+    channel = unique_virtual_channel("notify-test")
+    drive = load_drive_config(ROOT / "config/drive.yaml")
+    drive = dataclasses.replace(
+        drive,
+        service=dataclasses.replace(
+            drive.service, can={"interface": "virtual", "channel": channel}, log_interval_s=0.5
+        ),
+    )
+    scenario = load_scenario(ROOT / "config/scenarios/lesson.yaml")
+    notifier = Notifier(address, watchdog_usec=400_000)  # a ping every 0.2 s
+    daemon = Daemon(drive, notifier=notifier)
+    emu_bus = Transport.virtual(channel, [0x201])
+    stop = threading.Event()
+    emu = threading.Thread(
+        target=run_emulator,
+        args=(scenario, emu_bus, make_profile(drive.service.wire, drive.source)),
+        kwargs={"stop": stop, "duration_s": seconds + 1.0},
+        daemon=True,
+    )
+    runner = threading.Thread(target=daemon.run, daemon=True)
+    received: list[tuple[float, str]] = []
+    done = threading.Event()
+
+    def receive() -> None:  # timestamps each datagram as it arrives
+        sock.settimeout(0.05)
+        while not done.is_set():
+            try:
+                received.append((time.monotonic(), sock.recv(4096).decode()))
+            except TimeoutError:
+                continue
+
+    reader = threading.Thread(target=receive, daemon=True)
+    with sock:
+        reader.start()
+        emu.start()
+        t0 = time.monotonic()
+        runner.start()
+        time.sleep(seconds)
+        daemon.stop.set()
+        runner.join(5.0)
+        stop.set()
+        emu.join(5.0)
+        emu_bus.close()
+        daemon.transport.close()
+        time.sleep(0.2)
+        done.set()
+        reader.join(2.0)
+    return [(t - t0, m) for t, m in received]
+
+
+def test_daemon_readies_pings_reports_and_stops(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    messages = run_daemon_with_socket(tmp_path, 2.0, monkeypatch, None)
+    texts = [m for _, m in messages]
+    assert texts[0].startswith("READY=1\nSTATUS=waiting for drive feedback")
+    assert texts[-1].startswith("STOPPING=1"), texts[-5:]
+    pings = [t for t, m in messages if m == "WATCHDOG=1"]
+    assert 6 <= len(pings) <= 12  # every 0.2 s over 2 s
+    assert any(m.startswith("STATUS=running, ") and "samples/s" in m for m in texts)
+
+
+def test_a_stalled_loop_stops_pinging(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    messages = run_daemon_with_socket(tmp_path, 2.5, monkeypatch, stall_after_s=1.0)
+    pings = [t for t, m in messages if m == "WATCHDOG=1"]
+    assert pings and max(pings) < 1.3  # none after the stall at 1 s (one may be in flight)
+    assert sum(1 for t in pings if t < 1.0) >= 3
