@@ -1,8 +1,10 @@
 """The shipped units under a real systemd 252 (PID 1 in the test VM) on vcan0.
 
-The units are installed as shipped except two things the test machine needs:
-ExecStart points at this checkout's drivectl, and a drop-in sets
-ProtectHome=no because this checkout's interpreter lives under /root.
+The units are installed as shipped except for what running from a checkout
+needs: ExecStart points at this checkout's drivectl, and a drop-in sets
+ProtectHome=no (this machine's interpreter lives under /root) and binds the
+checkout read-only into the service's namespace (it may live under /tmp,
+which PrivateTmp= hides).
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ for u in drivectl drivectl-emulator; do
     sed "s#/opt/drivectl/bin/drivectl#{ROOT}/.venv/bin/drivectl#" \\
         {ROOT}/config/systemd/$u.service > /etc/systemd/system/$u.service
     mkdir -p /etc/systemd/system/$u.service.d
-    printf '[Service]\\nProtectHome=no\\n' > /etc/systemd/system/$u.service.d/test-interpreter.conf
+    printf '[Service]\\nProtectHome=no\\nBindReadOnlyPaths={ROOT}\\n' \\
+        > /etc/systemd/system/$u.service.d/test-checkout.conf
 done
 """
 
