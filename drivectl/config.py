@@ -58,6 +58,36 @@ class PlantConfig:
     input_delay_samples: int
 
 
+FAULT_KINDS = (
+    "drop_frames",
+    "stop_publishing",
+    "stuck_value",
+    "noise_burst",
+    "corrupt_crc",
+    "replay_counter",
+    "nan_payload",
+    "velocity_spike",
+    "load_step",
+    "bus_silence",
+    "drive_fault",
+)
+
+
+@dataclass(frozen=True, slots=True)
+class FaultSpec:
+    """One injected fault: ``kind`` from ``start_s`` for ``duration_s`` (0: one sample)."""
+
+    kind: str
+    start_s: float
+    duration_s: float
+    probability: float = 1.0  # drop_frames: the share dropped (1: a burst)
+    magnitude: float = 0.0  # noise_burst: std (rad/s); velocity_spike: rad/s; load_step: N*m
+
+    def active(self, t_s: float, sample_time_s: float) -> bool:
+        end = self.start_s + max(self.duration_s, sample_time_s)
+        return self.start_s - 1e-9 <= t_s < end - 1e-9
+
+
 @dataclass(frozen=True, slots=True)
 class Scenario:
     source: str
@@ -68,6 +98,7 @@ class Scenario:
     plant: PlantConfig
     reference: ReferenceProfile
     settle_time_s: float
+    faults: tuple[FaultSpec, ...] = ()
 
     @property
     def samples(self) -> int:
@@ -196,7 +227,7 @@ def load_scenario(path: str | Path) -> Scenario:
     root = read_yaml(path)
     root.keys(
         required=("name", "duration", "sample_time", "seed", "plant", "reference"),
-        optional=("metrics",),
+        optional=("metrics", "faults"),
     )
     duration_s = root["duration"].number(gt=0.0)
     sample_time_s = root["sample_time"].number(gt=0.0)
@@ -222,7 +253,26 @@ def load_scenario(path: str | Path) -> Scenario:
         plant=_plant(root["plant"]),
         reference=reference_profile(root["reference"], duration_s),
         settle_time_s=settle,
+        faults=_faults(root["faults"]) if "faults" in root else (),
     )
+
+
+def _faults(node: Node) -> tuple[FaultSpec, ...]:
+    out = []
+    for item in node.items():
+        item.keys(required=("kind", "start"), optional=("duration", "probability", "magnitude"))
+        out.append(
+            FaultSpec(
+                kind=item["kind"].choice(FAULT_KINDS),
+                start_s=item["start"].number(ge=0.0),
+                duration_s=item["duration"].number(ge=0.0) if "duration" in item else 0.0,
+                probability=(
+                    item["probability"].number(gt=0.0, le=1.0) if "probability" in item else 1.0
+                ),
+                magnitude=item["magnitude"].number() if "magnitude" in item else 0.0,
+            )
+        )
+    return tuple(out)
 
 
 def _plant(node: Node) -> PlantConfig:

@@ -59,6 +59,7 @@ class ServiceConfig:
     telemetry: Path | None = None
     can_log: Path | None = None
     log_interval_s: float = 5.0
+    safety: SafetyConfig = field(default_factory=lambda: SafetyConfig())
 
 
 def _path(node: Node, base: Path) -> Path:
@@ -155,4 +156,92 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
             if "log_interval" in root
             else defaults.log_interval_s
         ),
+    )
+
+
+STOP_MODES = ("ramp", "torque_off")
+SAFETY_KEYS = (
+    "feedback_timeout",
+    "invalid_frames",
+    "invalid_window",
+    "max_speed",
+    "overspeed_margin",
+    "residual_threshold",
+    "residual_window",
+    "bound_contact_time",
+    "saturation_share",
+    "saturation_window",
+    "excitation_window",
+    "stop_mode",
+    "stop_decel",
+    "standstill_speed",
+    "stop_timeout",
+    "fallback_kp",
+    "fallback_ki",
+    "fallback_time_constant",
+    "trust_time",
+)
+
+
+@dataclass(frozen=True, slots=True)
+class SafetyConfig:
+    """Monitor thresholds and reactions (README, "The safety supervisor")."""
+
+    feedback_timeout_s: float | None = None  # None: 3 sample periods
+    invalid_frames: int = 5  # more than this many ...
+    invalid_window_s: float = 1.0  # ... in this window: FAULT
+    max_speed_rad_s: float = 100.0  # a controlled stop beyond this
+    overspeed_margin: float = 0.2  # FAULT beyond max_speed * (1 + margin)
+    residual_threshold_rad_s: float = 0.5  # windowed RMS prediction error: FALLBACK
+    residual_window_s: float = 0.5
+    bound_contact_s: float = 2.0  # an estimate pinned at a bound this long: FALLBACK
+    saturation_share: float = 0.5  # saturated for more than this share ...
+    saturation_window_s: float = 1.0  # ... of this window: adaptation frozen
+    excitation_window_s: float = 1.0
+    stop_mode: str = "ramp"
+    stop_decel_rad_s2: float = 20.0
+    standstill_rad_s: float = 0.2
+    stop_timeout_s: float = 5.0  # the ramp gives up and cuts torque after this
+    fallback_kp: float | None = None  # None: from the last trusted estimates
+    fallback_ki: float | None = None
+    fallback_time_constant_s: float | None = None  # None: 2 x the reference model's
+    trust_time_s: float = 2.0  # residual under half the threshold this long: back to ADAPTIVE
+
+
+def parse_safety(root: Node) -> SafetyConfig:
+    d = SafetyConfig()
+    if "safety" not in root:
+        return d
+    n = root["safety"]
+    n.keys(required=(), optional=SAFETY_KEYS)
+
+    def num(key: str, default: float | None, **rng: float) -> float | None:
+        return n[key].number(**rng) if key in n else default
+
+    kp = num("fallback_kp", d.fallback_kp, gt=0.0)
+    ki = num("fallback_ki", d.fallback_ki, ge=0.0)
+    if (kp is None) != (ki is None):
+        raise n.fail("fallback_kp and fallback_ki together (or neither)", "only one of them")
+    return SafetyConfig(
+        feedback_timeout_s=num("feedback_timeout", d.feedback_timeout_s, gt=0.0),
+        invalid_frames=n["invalid_frames"].integer(ge=0)
+        if "invalid_frames" in n
+        else d.invalid_frames,
+        invalid_window_s=num("invalid_window", d.invalid_window_s, gt=0.0),  # type: ignore[arg-type]
+        max_speed_rad_s=num("max_speed", d.max_speed_rad_s, gt=0.0),  # type: ignore[arg-type]
+        overspeed_margin=num("overspeed_margin", d.overspeed_margin, ge=0.0),  # type: ignore[arg-type]
+        residual_threshold_rad_s=num("residual_threshold", d.residual_threshold_rad_s, gt=0.0),  # type: ignore[arg-type]
+        residual_window_s=num("residual_window", d.residual_window_s, gt=0.0),  # type: ignore[arg-type]
+        bound_contact_s=num("bound_contact_time", d.bound_contact_s, gt=0.0),  # type: ignore[arg-type]
+        saturation_share=num("saturation_share", d.saturation_share, gt=0.0, le=1.0),  # type: ignore[arg-type]
+        saturation_window_s=num("saturation_window", d.saturation_window_s, gt=0.0),  # type: ignore[arg-type]
+        excitation_window_s=num("excitation_window", d.excitation_window_s, gt=0.0),  # type: ignore[arg-type]
+        stop_mode=n["stop_mode"].choice(STOP_MODES) if "stop_mode" in n else d.stop_mode,
+        stop_decel_rad_s2=num("stop_decel", d.stop_decel_rad_s2, gt=0.0),  # type: ignore[arg-type]
+        standstill_rad_s=num("standstill_speed", d.standstill_rad_s, gt=0.0),  # type: ignore[arg-type]
+        stop_timeout_s=num("stop_timeout", d.stop_timeout_s, gt=0.0),  # type: ignore[arg-type]
+        fallback_kp=kp,
+        fallback_ki=ki,
+        fallback_time_constant_s=num("fallback_time_constant", d.fallback_time_constant_s, gt=0.0),
+        trust_time_s=num("trust_time", d.trust_time_s, gt=0.0),  # type: ignore[arg-type]
     )

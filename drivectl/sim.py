@@ -42,6 +42,11 @@ COLUMNS = (
     "prediction_error",
     "saturated",
     "adapted",
+    "state",
+    "fault_code",
+    "monitors",
+    "excitation",
+    "law_command",
 )
 
 Progress = Callable[[int, int], None]
@@ -88,13 +93,21 @@ def simulate(
     ctl_bus = Transport.virtual(channel, [ctl_profile.feedback_id, ctl_profile.setpoint_id])
     emu_bus = Transport.virtual(channel, [emu_profile.command_id])
     tick = max(1, n_samples // 100)
+    rows: list[int] = []  # the controller's row for each sample k, or -1 (no frame reached it)
+    n_rows = 0
     try:
         for k in range(n_samples + 1):
             t = k * ts
-            emu_bus.send(*emulator.feedback())
+            feedback = emulator.feedback()
+            if feedback is not None:
+                emu_bus.send(*feedback)
             while (frame := ctl_bus.recv(0.0)) is not None:
                 for can_id, data in controller.on_frame(frame.can_id, frame.data, t):
                     ctl_bus.send(can_id, data)
+            for can_id, data in controller.tick(t):
+                ctl_bus.send(can_id, data)
+            rows.append(len(controller.samples) - 1 if len(controller.samples) > n_rows else -1)
+            n_rows = len(controller.samples)
             while (frame := emu_bus.recv(0.0)) is not None:
                 emulator.on_frame(frame.can_id, frame.data, t)
             if k == n_samples:
@@ -107,7 +120,7 @@ def simulate(
         emu_bus.close()
     if progress is not None:
         progress(n_samples, n_samples)
-    columns = _columns(controller, emulator, n_samples, ts)
+    columns = _columns(controller, emulator, rows, n_samples, ts)
     summary = summarize(scenario, columns, seed)
     final = controller.loop.estimator.theta
     summary["final_estimate"] = {"a": final.a, "b": final.b, "d": final.d}
@@ -119,25 +132,31 @@ def simulate(
 
 
 def _columns(
-    controller: Controller, emulator: DriveEmulator, n_samples: int, ts: float
+    controller: Controller, emulator: DriveEmulator, rows: list[int], n_samples: int, ts: float
 ) -> dict[str, np.ndarray]:
+    """One row per sample k; the controller's columns are NaN where no frame reached it."""
     samples = controller.samples
-    if len(samples) != n_samples + 1 or samples[0].k != 0:
-        raise RuntimeError(f"the controller processed {len(samples)} of {n_samples + 1} samples")
-    results = [s.result for s in samples]
+    nan_result = StepResult._make([math.nan] * len(StepResult._fields))
+    per_k = [samples[i] if i >= 0 else None for i in rows]
+    results = [s.result if s is not None else nan_result for s in per_k]
     fields = [np.array(column, dtype=float) for column in zip(*results, strict=True)]
     result = dict(zip(StepResult._fields, fields, strict=True))
+
+    def from_samples(name: str) -> np.ndarray:
+        return np.array([getattr(s, name) if s is not None else math.nan for s in per_k], float)
+
     truth = emulator.truth
     velocity = [row.velocity for row in truth] + [emulator.y]
     applied = [row.applied_torque for row in truth] + [emulator.applied_now()]
     plants = np.array([row.plant for row in truth] + [emulator.schedule.at(n_samples * ts)])
+    reference = np.array(controller.reference_values(n_samples + 1))
     return {
         "time_s": np.arange(n_samples + 1) * ts,
-        "reference": np.array([s.reference for s in samples]),
+        "reference": reference,
         "velocity": np.array(velocity),
-        "velocity_measured": np.array([s.velocity_measured for s in samples]),
+        "velocity_measured": np.array([row.velocity_measured for row in truth] + [emulator.y_meas]),
         "reference_model": result["reference_model"],
-        "control": result["command"],
+        "control": from_samples("command"),
         "applied_control": np.array(applied),
         "a_hat": result["a_hat"],
         "b_hat": result["b_hat"],
@@ -148,6 +167,11 @@ def _columns(
         "prediction_error": result["prediction_error"],
         "saturated": result["saturated"],
         "adapted": result["adapted"],
+        "state": from_samples("state"),
+        "fault_code": from_samples("fault_code"),
+        "monitors": from_samples("monitors"),
+        "excitation": from_samples("excitation"),
+        "law_command": result["command"],
     }
 
 
@@ -166,8 +190,8 @@ def summarize(scenario: Scenario, columns: dict[str, np.ndarray], seed: int) -> 
         "rms_tracking_error": float(np.sqrt(np.mean(error**2))) if error.size else math.nan,
         "max_abs_tracking_error": float(np.max(np.abs(error))) if error.size else math.nan,
         "rms_prediction_error": float(np.sqrt(np.mean(eps**2))) if eps.size else math.nan,
-        "saturated_samples": int(np.sum(columns["saturated"][:n])),
-        "adapted_samples": int(np.sum(columns["adapted"][: n + 1])),
+        "saturated_samples": int(np.nansum(columns["saturated"][:n])),
+        "adapted_samples": int(np.nansum(columns["adapted"][: n + 1])),
         "final_true": {
             "a": float(columns["a_true"][-1]),
             "b": float(columns["b_true"][-1]),

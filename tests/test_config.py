@@ -132,7 +132,7 @@ SCENARIO_CASES = [
         "name: lesson",
         "nmae: lesson",
         "nmae: expected one of name, duration, sample_time, seed, plant, reference, metrics, "
-        "got unknown key 'nmae' (did you mean 'name'?)",
+        "faults, got unknown key 'nmae' (did you mean 'name'?)",
     ),
     (
         "{until: 8.0, constant: 6.0}",

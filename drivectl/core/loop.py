@@ -108,6 +108,12 @@ class AdaptiveLoop:
         self._eps = math.nan
         self._adapted = False
 
+    def override(self, u: float) -> None:
+        """The command actually sent for this sample was ``u`` (fallback, stop, torque off):
+        the regressor and the predictor must see what the drive got."""
+        self._sent[-1] = u
+        self._u_prev = u
+
     def gap(self) -> None:
         """Samples were lost: the pending regression no longer pairs y[k-1] with y[k]."""
         self._has_regressor = False

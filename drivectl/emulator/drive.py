@@ -30,7 +30,8 @@ from typing import NamedTuple
 import numpy as np
 
 from drivectl.codec import LATCH_MODES, DrivectlProfile, DriveFeedback
-from drivectl.config import Scenario
+from drivectl.codec.crc import crc8_sae_j1850
+from drivectl.config import FaultSpec, Scenario
 from drivectl.core.zoh import DiscretePlant, discretize
 from drivectl.plant import MotorSegment, PlantSchedule, quantize
 
@@ -99,24 +100,69 @@ class DriveEmulator:
         self._since_command = 0
         self.truth: list[Truth] = []
         self.commands_rejected = 0
+        self.faults = scenario.faults
+        self._fault_rng = np.random.default_rng((scenario.seed if seed is None else seed) + 1)
+        self._stuck: float | None = None
+        self._last_frame: bytes | None = None
 
     # -- the wire
 
-    def feedback(self) -> tuple[int, bytes]:
+    def _active(self, kind: str) -> FaultSpec | None:
+        t = self.k * self.ts
+        for f in self.faults:
+            if f.kind == kind and f.active(t, self.ts):
+                return f
+        return None
+
+    def feedback(self) -> tuple[int, bytes] | None:
+        """The DriveFeedback frame of sample k, or None when a fault keeps it off the bus."""
+        if self._active("stop_publishing") or self._active("bus_silence"):
+            return None
+        drop = self._active("drop_frames")
+        if drop is not None and self._fault_rng.random() < drop.probability:
+            return None
+        y = self.y_meas
+        stuck = self._active("stuck_value")
+        if stuck is not None:
+            if self._stuck is None:
+                self._stuck = y
+            y = self._stuck
+        else:
+            self._stuck = None
+        noise = self._active("noise_burst")
+        if noise is not None:
+            y += noise.magnitude * float(self._fault_rng.standard_normal())
+        spike = self._active("velocity_spike")
+        if spike is not None:
+            y += spike.magnitude
+        fault = self._active("drive_fault") is not None
         fb = DriveFeedback(
-            velocity_rad_s=self.y_meas,
-            enabled=self.enabled,
-            drive_fault=False,
+            velocity_rad_s=min(max(y, -20000.0), 20000.0),
+            enabled=self.enabled and not fault,
+            drive_fault=fault,
             watchdog_tripped=self.tripped,
             torque_limited=False,
             input_delay_samples=self.input_delay_samples,
             latch_mode=LATCH_MODES.index(self.latch),
         )
-        return self.profile.feedback_id, self.profile.encode_feedback(fb)
+        data = self.profile.encode_feedback(fb)
+        if self._active("replay_counter") and self._last_frame is not None:
+            data = self._last_frame
+        elif self._active("corrupt_crc"):
+            data = bytes([data[0] ^ 0x5A]) + data[1:]
+        elif self._active("nan_payload"):
+            raw = bytearray(data)
+            raw[2:6] = (-(2**31)).to_bytes(4, "little", signed=True)  # "not available"
+            raw[0] = crc8_sae_j1850(
+                bytes([self.profile.feedback_id & 0xFF, self.profile.feedback_id >> 8]) + raw[1:]
+            )
+            data = bytes(raw)
+        self._last_frame = data
+        return self.profile.feedback_id, data
 
     def on_frame(self, can_id: int, data: bytes, t_s: float) -> None:
         """A frame received at ``t_s`` (seconds since t_0)."""
-        if can_id != self.profile.command_id:
+        if can_id != self.profile.command_id or self._active("bus_silence"):
             return
         cmd = self.profile.decode_command(can_id, data)
         if cmd is None:
@@ -139,7 +185,7 @@ class DriveEmulator:
 
     def applied_now(self) -> float:
         """The torque acting at the start of [t_k, t_k+1) given the commands received so far."""
-        if not self.enabled or self.tripped:
+        if not self.enabled or self.tripped or self._active("drive_fault"):
             return 0.0
         if self.latch == "lockstep":
             return self._last_command if self._received is None else self._received
@@ -155,6 +201,16 @@ class DriveEmulator:
             y_next = self._two_pieces(t, self._arrival_s, applied, self._received)
         else:
             y_next = plant.a * y + plant.b * applied + plant.d
+        load = self._active("load_step")
+        if load is not None:
+            seg = self._segment_at(t)
+            y_next += discretize(
+                seg.inertia_kg_m2,
+                seg.viscous_friction_nm_s,
+                seg.torque_constant_nm,
+                load.magnitude,
+                self.ts,
+            ).d
         self.truth.append(Truth(t, y, self.y_meas, applied, plant, self.enabled, self.tripped))
         self.y = y_next + self._sigma_p * self._normal()
         self.y_meas = self._measure(self.y)

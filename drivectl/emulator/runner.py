@@ -56,6 +56,12 @@ def write_truth(rows: list[Truth], path: Path) -> None:
             )
 
 
+def _publish(transport: Transport, emulator: DriveEmulator) -> None:
+    frame = emulator.feedback()
+    if frame is not None:
+        transport.send(*frame)
+
+
 def run_emulator(
     scenario: Scenario,
     transport: Transport,
@@ -95,7 +101,7 @@ def run_emulator(
     monotonic = time.monotonic
     t0 = monotonic()
     overruns = 0
-    transport.send(*emulator.feedback())
+    _publish(transport, emulator)
     k = -1
     while (k := k + 1) < n_samples:
         deadline = t0 + (k + 1) * ts
@@ -111,7 +117,7 @@ def run_emulator(
         if monotonic() - deadline > ts:
             overruns += 1
         emulator.advance()
-        transport.send(*emulator.feedback())
+        _publish(transport, emulator)
     log.info(
         "emulation ended after %d samples: %d late deadlines, %d commands rejected, watchdog %s",
         emulator.k,

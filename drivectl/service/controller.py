@@ -1,15 +1,17 @@
 """The daemon's per-sample path, shared by ``drivectl run`` and ``drivectl sim``.
 
 Frames in, frames out; the time comes in as an argument; no I/O.  Per valid
-DriveFeedback frame: validate (the codec) -> one step of the core loop ->
-encode the TorqueCommand.  The estimator's update for sample k completes when
-y[k+1] arrives (``AdaptiveLoop.step``).
+DriveFeedback frame: validate (the codec) -> one step of the core loop -> the
+safety supervisor's choice of command -> encode the TorqueCommand.  The
+estimator's update for sample k completes when y[k+1] arrives
+(``AdaptiveLoop.step``).
 
 No torque is sent before valid feedback has arrived and the drive reports
-itself enabled: until then the controller answers with zero torque and the
-enable bit it wants (``enable: on_start`` at once, ``on_setpoint`` when a
-Setpoint frame asks).  A drive fault or a tripped command watchdog is
-acknowledged with enable off, so that the drive can be re-enabled.
+itself enabled: until then (supervisor state INIT) the controller answers with
+zero torque and the enable bit it wants (``enable: on_start`` at once,
+``on_setpoint`` when a Setpoint frame asks).  The supervisor (``Safety``)
+chooses each sample's command: the adaptive law, the PI fallback, the stop
+ramp, or zero torque with enable off.
 """
 
 from __future__ import annotations
@@ -21,12 +23,12 @@ from drivectl.build import make_loop
 from drivectl.codec import LATCH_MODES, ControllerStatus, DrivectlProfile, DriveFeedback
 from drivectl.config import DriveConfig
 from drivectl.core.loop import StepResult
+from drivectl.core.supervisor import State
 from drivectl.service.reference_source import ReferenceSource
-
-STATE_INIT = 0
-STATE_ADAPTIVE = 1
+from drivectl.service.safety import Safety
 
 Outgoing = list[tuple[int, bytes]]
+STOPPED_STATES = (State.SAFE_STOP, State.FAULT)
 
 
 class Sample(NamedTuple):
@@ -36,15 +38,20 @@ class Sample(NamedTuple):
     time_s: float  # k * sample_time since the loop started
     reference: float
     velocity_measured: float
-    result: StepResult
+    result: StepResult  # the adaptive law's step (its command is the law's candidate)
+    command: float  # what was sent: the supervisor's choice
+    state: int
+    fault_code: int
+    monitors: int  # safety.Flag bits
+    excitation: float  # smallest eigenvalue of the windowed information matrix
 
 
 class Controller:
     __slots__ = (
-        "_ack_pending",
         "_ahead",
         "_lost_seen",
         "_on_setpoint",
+        "_rejected_seen",
         "_status_countdown",
         "_status_every",
         "drive",
@@ -55,6 +62,7 @@ class Controller:
         "profile",
         "reference",
         "running",
+        "safety",
         "samples",
         "ts",
     )
@@ -66,6 +74,7 @@ class Controller:
         self.profile = profile
         self.reference = reference
         self.loop = make_loop(drive)
+        self.safety = Safety(drive, self.loop)
         self.ts = drive.sample_time_s
         self._ahead = drive.control.input_delay_samples
         self.k = 0
@@ -74,7 +83,7 @@ class Controller:
         self.events: list[str] = []  # things worth one log line, drained by the shell
         self.feedback: DriveFeedback | None = None
         self._lost_seen = 0
-        self._ack_pending = False
+        self._rejected_seen = 0
         self._on_setpoint = drive.service.enable == "on_setpoint"
         self._status_every = max(1, round(1.0 / (drive.service.status_rate_hz * self.ts)))
         self._status_countdown = 0
@@ -89,52 +98,112 @@ class Controller:
             sp = profile.decode_setpoint(can_id, data)
             if sp is not None:
                 self.reference.on_setpoint(sp, now_s)
+                if sp.fault_reset:
+                    self.reset(now_s)
+            return self._count_rejections(now_s)
         return []
+
+    def _count_rejections(self, now_s: float) -> Outgoing:
+        rejected = self.profile.rejected_total()
+        if rejected == self._rejected_seen:
+            return []
+        self.safety.on_invalid(now_s, rejected - self._rejected_seen)
+        self._rejected_seen = rejected
+        if self.safety.state in STOPPED_STATES and self.running:
+            self.running = False
+            return self._drain([self.stop_frame()])
+        return self._drain([])
 
     def _on_feedback(self, data: bytes, now_s: float) -> Outgoing:
         profile = self.profile
+        safety = self.safety
         fb = profile.decode_feedback(profile.feedback_id, data)
+        tripped = self._count_rejections(now_s)
         if fb is None:
-            return []
+            return tripped
         if self.feedback is None:
             self._announce(fb)
         self.feedback = fb
-        if fb.drive_fault or fb.watchdog_tripped:
-            if not self._ack_pending:
-                cause = "a fault" if fb.drive_fault else "its command watchdog tripped"
-                self.events.append(f"drive reports {cause}: torque off, acknowledging")
-            self._ack_pending = True
-            return self._idle(False)
-        self._ack_pending = False
+        safety.on_feedback(fb, now_s)
         want = self.reference.enable_request if self._on_setpoint else True
-        if not want or not fb.enabled:
-            return self._idle(want)
-        if not self.running:
-            self.running = True
+        state = safety.state
+        if state is State.INIT:
+            if not want or not fb.enabled or fb.drive_fault or fb.watchdog_tripped:
+                # ask the drive to enable, or acknowledge its fault or watchdog with enable off
+                ack = fb.drive_fault or fb.watchdog_tripped
+                command = profile.encode_command(0.0, want and not ack)
+                return self._drain([(profile.command_id, command)])
+            safety.start()
             self.k = 0
             self.loop.reset()
             self.events.append("drive enabled: adaptive loop running")
+        elif not want and state in (State.ADAPTIVE, State.FALLBACK):
+            safety.request_stop()
         if profile.feedback_lost != self._lost_seen:
             self._lost_seen = profile.feedback_lost
             self.loop.gap()
         k = self.k
         r, r_ahead = self.reference.at(k, now_s)
-        res = self.loop.step(fb.velocity_rad_s, r, r_ahead)
-        out = [(profile.command_id, profile.encode_command(res.command, True))]
-        self.samples.append(Sample(k, k * self.ts, r, fb.velocity_rad_s, res))
+        y = fb.velocity_rad_s
+        res = self.loop.step(y, r, r_ahead)
+        if safety.state in STOPPED_STATES:
+            self.loop.override(0.0)
+            u = 0.0
+        else:
+            u = safety.shape_command(res, r, y)
+        enable = safety.state not in STOPPED_STATES
+        out = [(profile.command_id, profile.encode_command(u, enable))]
+        self.running = enable and safety.state is not State.INIT
+        self.samples.append(
+            Sample(
+                k,
+                k * self.ts,
+                r,
+                y,
+                res,
+                u,
+                int(safety.state),
+                int(safety.fault_code),
+                safety.flags,
+                safety.min_eigenvalue,
+            )
+        )
         self.k = k + 1
         countdown = self._status_countdown - 1
         if countdown <= 0:
             countdown = self._status_every
             out.append((profile.status_id, profile.encode_status(self.status(res))))
         self._status_countdown = countdown
+        return self._drain(out)
+
+    def _drain(self, out: Outgoing) -> Outgoing:
+        if self.safety.events:
+            self.events.extend(self.safety.events)
+            self.safety.events.clear()
         return out
 
-    def _idle(self, enable: bool) -> Outgoing:
-        if self.running:
+    # -- no frame needed
+
+    def tick(self, now_s: float) -> Outgoing:
+        """Called on every loop iteration: a feedback timeout sends zero torque at once."""
+        if self.safety.tick(now_s):
             self.running = False
-            self.events.append("loop stopped: zero torque")
-        return [(self.profile.command_id, self.profile.encode_command(0.0, enable))]
+            return self._drain([self.stop_frame()])
+        return []
+
+    def on_bus_state(self, ok: bool) -> Outgoing:
+        was = self.safety.state
+        self.safety.on_bus(ok)
+        if self.safety.state is not was and self.safety.state in STOPPED_STATES:
+            self.running = False
+            return self._drain([self.stop_frame()])
+        return self._drain([])
+
+    def reset(self, now_s: float) -> bool:
+        """A fault-reset request (Setpoint bit or ``drivectl reset``)."""
+        done = self.safety.request_reset(now_s)
+        self._drain([])
+        return done
 
     def _announce(self, fb: DriveFeedback) -> None:
         n = self.drive.control.input_delay_samples
@@ -153,21 +222,25 @@ class Controller:
     def status(self, res: StepResult | None = None) -> ControllerStatus:
         est = self.loop.estimator
         return ControllerStatus(
-            state=STATE_ADAPTIVE if self.running else STATE_INIT,
-            fault_code=0,
+            state=int(self.safety.state),
+            fault_code=int(self.safety.fault_code),
             a_hat=est.a,
             b_hat=est.b,
             d_hat=est.d,
             adapting=bool(res is not None and res.adapted),
             frozen=est.frozen,
             saturated=bool(res is not None and res.saturated),
-            fallback=False,
+            fallback=self.safety.state is State.FALLBACK,
         )
 
     def stop_frame(self) -> tuple[int, bytes]:
-        """Zero torque, enable off: what goes out on shutdown."""
+        """Zero torque, enable off: what goes out on a trip and on shutdown."""
         self.running = False
         return self.profile.command_id, self.profile.encode_command(0.0, False)
+
+    def reference_values(self, count: int) -> list[float]:
+        """r(t_k) of a profile reference for k = 0 .. count-1 (the simulator's column)."""
+        return [self.reference.at(k, k * self.ts)[0] for k in range(count)]
 
     def prediction_error_rms(self, last: int) -> float:
         eps = [s.result.prediction_error for s in self.samples[-last:]]

@@ -24,7 +24,7 @@ from drivectl.service.latency import LatencyWindow
 from drivectl.service.reference_source import make_reference
 from drivectl.service.sdnotify import Notifier, WatchdogPolicy
 from drivectl.service.telemetry import Telemetry
-from drivectl.transport import CanLog, Transport
+from drivectl.transport import BusState, CanLog, Transport
 
 log = logging.getLogger("drivectl.run")
 
@@ -140,9 +140,16 @@ class Daemon:
                         log.info("%s", event)
                     controller.events.clear()
                 now = monotonic()
+                for can_id, data in controller.tick(now - start):  # feedback timeout
+                    transport.send(can_id, data, now + ts)
                 if transport.state != bus_state:
                     bus_state = transport.state
                     log.warning("bus state: %s", bus_state)
+                    for can_id, data in controller.on_bus_state(bus_state == BusState.ACTIVE):
+                        transport.send(can_id, data, now + ts)
+                for event in controller.events:
+                    log.warning("%s", event)
+                controller.events.clear()
                 if telemetry is not None:
                     telemetry.maybe_flush(now)
                 if now - last_gc >= GC_EVERY_S:

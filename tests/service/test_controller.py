@@ -8,8 +8,10 @@ import pytest
 from drivectl.codec import DrivectlProfile, DriveFeedback, Setpoint, compile_dbc
 from drivectl.config import DriveConfig, load_drive_config
 from drivectl.core.reference import Constant, ReferenceProfile, Segment
+from drivectl.core.supervisor import State
 from drivectl.service.controller import Controller
 from drivectl.service.reference_source import ProfileReference, SetpointReference
+from drivectl.service.safety import FaultCode
 
 ROOT = Path(__file__).resolve().parents[2]
 LAYOUTS = compile_dbc((ROOT / "config/drivectl.dbc").read_text())
@@ -77,7 +79,9 @@ def test_a_drive_fault_or_watchdog_is_acknowledged_with_enable_off() -> None:
     (cmd,) = w.feed(watchdog=True, enabled=False)
     assert cmd is not None and not cmd.enable and cmd.torque_nm == 0.0
     assert not w.ctl.running
-    assert any("watchdog" in e for e in w.ctl.events)
+    assert w.ctl.safety.state is State.SAFE_STOP
+    assert w.ctl.safety.fault_code is FaultCode.DRIVE
+    assert any("ADAPTIVE -> SAFE_STOP on drive_fault" in e for e in w.ctl.events)
 
 
 def test_status_frames_at_the_configured_rate() -> None:

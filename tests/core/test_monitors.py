@@ -1,0 +1,58 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from drivectl.core.monitors import (
+    EventRate,
+    Excitation,
+    WindowedRms,
+    WindowedShare,
+    smallest_eigenvalue_3x3,
+)
+
+
+def test_windowed_rms_forgets_old_values() -> None:
+    w = WindowedRms(4)
+    for x in (10.0, 10.0, 1.0, 1.0, 1.0, 1.0):
+        w.add(x)
+    assert w.rms == pytest.approx(1.0)
+    w.add(math.nan)  # ignored
+    assert w.rms == pytest.approx(1.0) and w.full
+
+
+def test_windowed_share() -> None:
+    w = WindowedShare(4)
+    shares = [w.add(f) for f in (True, True, False, False, False)]
+    assert shares[-1] == pytest.approx(0.25)
+
+
+def test_event_rate_slides() -> None:
+    r = EventRate(1.0)
+    assert r.add(0.0, 3) == 3
+    assert r.add(0.5) == 4
+    assert r.count(1.2) == 1
+
+
+@given(st.lists(st.floats(-50, 50), min_size=6, max_size=6))
+def test_closed_form_smallest_eigenvalue_matches_numpy(values: list[float]) -> None:
+    m = np.array(values).reshape(2, 3)
+    a = m.T @ m + np.diag([1e-3, 2e-3, 3e-3])  # symmetric positive semidefinite
+    g = [a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2]]
+    expected = np.linalg.eigvalsh(a)[0]
+    assert smallest_eigenvalue_3x3(g) == pytest.approx(expected, abs=1e-6 * (1 + abs(a).max()))
+
+
+def test_excitation_is_zero_for_a_constant_regressor_and_positive_for_a_rich_one() -> None:
+    flat = Excitation(50)
+    rich = Excitation(50)
+    for k in range(200):
+        flat.add(5.0, 1.0)
+        rich.add(5.0 + 2 * math.sin(0.3 * k), 1.0 + math.sin(0.77 * k + 1))
+    trace = 50 * (25.0 + 1.0 + 1.0)
+    assert abs(flat.smallest_eigenvalue()) < 1e-8 * trace  # rank 1: zero to rounding
+    assert rich.smallest_eigenvalue() > 1.0
