@@ -35,7 +35,7 @@ class WireConfig:
     profile: str = "drivectl"
     dbc: Path = Path("drivectl.dbc")
     node_id: int = 1
-    max_counter_delta: int = 2
+    max_counter_delta: int = 3
 
 
 @dataclass(frozen=True, slots=True)

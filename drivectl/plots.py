@@ -20,6 +20,33 @@ def _figure(title: str) -> tuple[Any, Any]:
     return fig, ax
 
 
+STATE_NAMES = ("INIT", "ADAPTIVE", "FALLBACK", "STOPPING", "SAFE_STOP", "FAULT")
+
+
+def _mark_states(ax: Any, columns: dict[str, np.ndarray]) -> None:
+    """Vertical lines where the supervisor changed state, labelled with the new state."""
+    if "state" not in columns:
+        return
+    t, state = columns["time_s"], columns["state"]
+    last = None
+    for ti, si in zip(t, state, strict=True):
+        if not np.isfinite(si) or si == last:
+            continue
+        if last is not None:
+            ax.axvline(ti, color="C3", lw=0.8, ls=":")
+            ax.annotate(
+                STATE_NAMES[int(si)],
+                (ti, 1.0),
+                xycoords=("data", "axes fraction"),
+                rotation=90,
+                va="top",
+                ha="right",
+                fontsize=7,
+                color="C3",
+            )
+        last = si
+
+
 def _save(fig: Any, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path)
@@ -40,6 +67,7 @@ def write_plots(
     ax.plot(t, columns["velocity"], color="C0", lw=1, label="velocity y")
     ax.set_ylabel("velocity [rad/s]")
     ax.legend(loc="best")
+    _mark_states(ax, columns)
     paths.append(_save(fig, out_dir / "tracking.png"))
 
     fig, ax = _figure(f"{name}: command ({summary['saturated_samples']} saturated samples)")
@@ -47,6 +75,7 @@ def write_plots(
     ax.plot(t, columns["applied_control"], ":", color="C3", lw=1, label="applied input")
     ax.set_ylabel("torque command")
     ax.legend(loc="best")
+    _mark_states(ax, columns)
     paths.append(_save(fig, out_dir / "control.png"))
 
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), dpi=100, sharex=True)

@@ -180,6 +180,7 @@ def summarize(scenario: Scenario, columns: dict[str, np.ndarray], seed: int) -> 
     t = columns["time_s"]
     window = t >= scenario.settle_time_s - 1e-9
     error = (columns["velocity"] - columns["reference_model"])[window]
+    error = error[np.isfinite(error)]  # samples whose frame never reached the controller
     eps = columns["prediction_error"][window]
     eps = eps[np.isfinite(eps)]
     n = scenario.samples

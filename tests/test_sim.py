@@ -92,8 +92,11 @@ def test_every_shipped_scenario_runs_with_a_bounded_command() -> None:
         scenario = load_scenario(path)
         drive = load_drive_config(DRIVE)
         c = simulate(scenario, drive).columns
-        assert np.all(np.isfinite(c["control"]))
-        assert np.max(np.abs(c["control"])) <= drive.control.torque_limit
+        sent = c["control"][np.isfinite(c["state"])]  # the samples whose frame arrived
+        assert len(sent) > 0.5 * len(c["control"])
+        assert np.all(np.isfinite(sent))
+        assert np.max(np.abs(sent)) <= drive.control.torque_limit
+        assert np.all(np.isfinite(c["applied_control"]))
 
 
 def test_sim_goes_through_the_wire_without_rejections() -> None:

@@ -87,7 +87,7 @@ class E2EReceiver:
     Counter rule: a repeat (delta 0) is rejected; a delta above
     ``max_counter_delta`` is rejected as a jump and the stream resynchronizes
     on it; a delta of 2 .. max_counter_delta is accepted and counts the
-    frames lost in between.
+    frames lost in between (the default 3 accepts two lost frames).
     """
 
     __slots__ = (
@@ -102,7 +102,7 @@ class E2EReceiver:
         "rejected",
     )
 
-    def __init__(self, layout: MessageLayout, can_id: int, max_counter_delta: int = 2) -> None:
+    def __init__(self, layout: MessageLayout, can_id: int, max_counter_delta: int = 3) -> None:
         if not 1 <= max_counter_delta < COUNTER_MODULO:
             raise ValueError(f"max_counter_delta must be in 1..15, got {max_counter_delta!r}")
         self.layout = layout

@@ -122,7 +122,7 @@ class DrivectlProfile:
     name = "drivectl"
 
     def __init__(
-        self, layouts: dict[str, MessageLayout], node_id: int, max_counter_delta: int = 2
+        self, layouts: dict[str, MessageLayout], node_id: int, max_counter_delta: int = 3
     ) -> None:
         if not 1 <= node_id <= 127:
             raise ValueError(f"node id must be in 1..127, got {node_id!r}")
@@ -146,7 +146,7 @@ class DrivectlProfile:
         self._cmd_template = [0.0] * self._maps["TorqueCommand"].width
 
     @classmethod
-    def from_dbc(cls, dbc_text: str, node_id: int, max_counter_delta: int = 2) -> DrivectlProfile:
+    def from_dbc(cls, dbc_text: str, node_id: int, max_counter_delta: int = 3) -> DrivectlProfile:
         return cls(compile_dbc(dbc_text), node_id, max_counter_delta)
 
     def rejected(self) -> Counter[str]:

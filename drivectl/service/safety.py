@@ -77,6 +77,9 @@ class Safety:
         self._stop_since_s = 0.0
         self._stop_pending = False
         self._u_prev_sent = 0.0
+        self._u_good = 0.0
+        self._since_outlier = 0
+        self._window = samples(cfg.residual_window_s)
         self._k = 0
         self.events: list[str] = []
 
@@ -218,8 +221,10 @@ class Safety:
             if flags & Flag.RESIDUAL or flags & Flag.BOUND_CONTACT:
                 code = FaultCode.RESIDUAL if flags & Flag.RESIDUAL else FaultCode.BOUND_CONTACT
                 self._enter_fallback(code, reference, y)
-            elif self.residual.full and rms < 0.5 * self.cfg.residual_threshold_rad_s:
+            elif self._looks_good(res.prediction_error, rms):
+                # the last estimates and command the monitors had no doubt about
                 self.trusted = est.theta
+                self._u_good = self._u_prev_sent
         elif state_before is State.FALLBACK:
             good = self.residual.full and rms < 0.5 * self.cfg.residual_threshold_rad_s
             self._good = self._good + 1 if good and not pinned else 0
@@ -227,11 +232,23 @@ class Safety:
                 est.frozen = False
         self.flags = flags
 
+    def _looks_good(self, eps: float, rms: float) -> bool:
+        """A whole residual window without a prediction error over half the threshold."""
+        if abs(eps) > 0.5 * self.cfg.residual_threshold_rad_s:
+            self._since_outlier = 0
+            return False
+        self._since_outlier += 1
+        return self._since_outlier >= self._window and rms < 0.5 * self.cfg.residual_threshold_rad_s
+
     def _enter_fallback(self, code: FaultCode, reference: float, y: float) -> None:
+        """Freeze the estimator at the last trusted estimates (the samples that tripped the
+        monitor may already have pulled it) and start the PI from the last good command."""
         if self.fire(Trigger.DISTRUST, code):
-            self.loop.estimator.frozen = True
+            est = self.loop.estimator
+            est.reset(self.trusted)
+            est.frozen = True
             self.pi.gains = self._gains()
-            self.pi.bumpless(self._u_prev_sent, reference, y)
+            self.pi.bumpless(self._u_good, reference, y)
             self._good = 0
 
     def _begin_stop(self, y: float) -> None:

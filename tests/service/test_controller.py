@@ -129,3 +129,77 @@ def test_stale_setpoint_holds_then_ramps_to_zero() -> None:
     assert ref.at(0, 3.0)[0] == 0.0
     ref.on_setpoint(Setpoint(-4.0, True, False), 3.0)
     assert ref.at(0, 3.6 + 0.1)[0] == pytest.approx(-2.0)
+
+
+def reset_frame(w: Wire) -> bytes:
+    return w.host.encode_setpoint(Setpoint(0.0, True, True))
+
+
+def test_safe_stop_is_left_by_a_reset_once_the_drive_fault_is_gone() -> None:
+    w = Wire()
+    w.feed(t=0.0)
+    w.feed(t=0.02, fault=True)
+    assert w.ctl.safety.state is State.SAFE_STOP
+    w.ctl.on_frame(0x301, reset_frame(w), 0.03)
+    assert w.ctl.safety.state is State.SAFE_STOP  # the fault bit is still set
+    (cmd,) = w.feed(t=0.04)  # fault gone; still latched: zero torque, enable off
+    assert cmd is not None and (cmd.torque_nm, cmd.enable) == (0.0, False)
+    w.ctl.on_frame(0x301, reset_frame(w), 0.05)
+    assert w.ctl.safety.state is State.INIT
+    w.feed(t=0.06)
+    assert w.ctl.safety.state is State.ADAPTIVE
+
+
+def test_feedback_timeout_sends_zero_torque_from_tick_and_recovers_after_reset() -> None:
+    w = Wire()
+    w.feed(t=0.0)
+    assert w.ctl.tick(0.05) == []  # within 3 periods
+    out = w.ctl.tick(0.07)
+    assert len(out) == 1
+    cmd = w.drive_side.decode_command(*out[0])
+    assert cmd is not None and (cmd.torque_nm, cmd.enable) == (0.0, False)
+    assert w.ctl.safety.state is State.SAFE_STOP
+    assert w.ctl.tick(0.09) == []  # once
+    assert not w.ctl.reset(0.10)  # no fresh feedback yet
+    w.feed(t=0.11)
+    assert w.ctl.reset(0.12)
+    w.feed(t=0.13)
+    assert w.ctl.safety.state is State.ADAPTIVE
+
+
+def test_an_invalid_frame_flood_latches_fault_until_the_window_has_passed() -> None:
+    w = Wire()
+    w.feed(t=0.0)
+    for i in range(6):
+        w.ctl.on_frame(0x181, b"\x00" * 8, 0.02 * (i + 1))
+    assert w.ctl.safety.state is State.FAULT
+    w.feed(t=0.2)
+    assert not w.ctl.reset(0.3)  # six in the last second: the cause is not gone
+    assert w.ctl.reset(1.5)
+    assert w.ctl.safety.state is State.INIT
+
+
+def test_withdrawn_enable_ramps_to_a_stop() -> None:
+    drive = dataclasses.replace(
+        DRIVE,
+        service=dataclasses.replace(
+            DRIVE.service,
+            enable="on_setpoint",
+            reference=dataclasses.replace(DRIVE.service.reference, source="can"),
+        ),
+    )
+    w = Wire(drive, setpoints=True)
+    w.ctl.on_frame(0x301, w.host.encode_setpoint(Setpoint(5.0, True, False)), 0.0)
+    w.feed(3.0, t=0.01)
+    assert w.ctl.safety.state is State.ADAPTIVE
+    w.ctl.on_frame(0x301, w.host.encode_setpoint(Setpoint(5.0, False, False)), 0.02)
+    w.feed(3.0, t=0.03)
+    assert w.ctl.safety.state is State.STOPPING
+    y = 3.0
+    for k in range(400):
+        w.feed(y, t=0.04 + 0.02 * k)
+        y *= 0.97  # the motor slows down
+        if w.ctl.safety.state is State.SAFE_STOP:
+            break
+    assert w.ctl.safety.state is State.SAFE_STOP
+    assert w.ctl.safety.fault_code is FaultCode.STOP_REQUESTED
