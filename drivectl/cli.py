@@ -135,6 +135,29 @@ def cmd_emulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reset(args: argparse.Namespace) -> int:
+    """Send fault-reset requests (Setpoint frames with FaultReset) on the daemon's bus."""
+    import time
+
+    from drivectl.build import make_profile
+    from drivectl.codec import Setpoint
+    from drivectl.config import load_drive_config
+    from drivectl.transport import Transport
+
+    drive = load_drive_config(args.config)
+    profile = make_profile(drive.service.wire, drive.source)
+    with Transport.open(drive.service.can, []) as bus:
+        # a new sender: the daemon may reject the first frame as a counter jump, then resyncs
+        for _ in range(3):
+            data = profile.encode_setpoint(Setpoint(args.velocity, args.enable, True))
+            if not bus.send(profile.setpoint_id, data, time.monotonic() + 0.1):
+                print(f"drivectl: reset: send failed: {bus.last_send_error}", file=sys.stderr)
+                return 1
+            time.sleep(drive.sample_time_s)
+    print(f"sent fault-reset requests to node {profile.node_id} (0x{profile.setpoint_id:03X})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="drivectl", description="Adaptive velocity loop for a motor drive over CAN."
@@ -164,6 +187,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="bench mode: run the emulated drive in a thread on a private virtual bus",
     )
     run.set_defaults(func=cmd_run)
+
+    rst = sub.add_parser("reset", help="ask the daemon to leave SAFE_STOP or FAULT (cause gone)")
+    rst.add_argument(
+        "--config", default="config/drive.yaml", help="drive config (default: %(default)s)"
+    )
+    rst.add_argument(
+        "--velocity", type=float, default=0.0, help="the setpoint sent with it (rad/s)"
+    )
+    rst.add_argument("--enable", action="store_true", help="request enable in the same frames")
+    rst.set_defaults(func=cmd_reset)
 
     emu = sub.add_parser("emulate", help="play the drive and motor of a scenario on a CAN bus")
     emu.add_argument("scenario", help="scenario YAML file")

@@ -22,6 +22,10 @@ COLUMNS = (
     "prediction_error",
     "saturated",
     "adapted",
+    "state",
+    "fault_code",
+    "monitors",
+    "excitation",
     "latency_us",
 )
 
@@ -46,7 +50,7 @@ class Telemetry:
                 f"{sample.reference:.6g}",
                 f"{sample.velocity_measured:.6g}",
                 f"{r.reference_model:.6g}",
-                f"{r.command:.6g}",
+                f"{sample.command:.6g}",
                 f"{r.applied:.6g}",
                 f"{r.a_hat:.8g}",
                 f"{r.b_hat:.8g}",
@@ -54,6 +58,10 @@ class Telemetry:
                 f"{r.prediction_error:.6g}",
                 int(r.saturated),
                 int(r.adapted),
+                sample.state,
+                sample.fault_code,
+                sample.monitors,
+                f"{sample.excitation:.6g}",
                 f"{latency_us:.1f}",
             )
         )

@@ -203,3 +203,38 @@ def test_withdrawn_enable_ramps_to_a_stop() -> None:
             break
     assert w.ctl.safety.state is State.SAFE_STOP
     assert w.ctl.safety.fault_code is FaultCode.STOP_REQUESTED
+
+
+def test_drivectl_reset_reaches_the_daemon_over_the_bus(tmp_path: Path) -> None:
+    import threading
+
+    from drivectl.cli import main
+    from drivectl.transport import Transport, unique_virtual_channel
+
+    channel = unique_virtual_channel("reset-test")
+    text = (
+        (ROOT / "config/drive.yaml")
+        .read_text()
+        .replace(
+            "  interface: socketcan\n  channel: vcan0",
+            f"  interface: virtual\n  channel: {channel}",
+        )
+    )
+    text = text.replace("dbc: drivectl.dbc", f"dbc: {ROOT / 'config/drivectl.dbc'}")
+    cfg = tmp_path / "drive.yaml"
+    cfg.write_text(text)
+    w = Wire()
+    w.feed(t=0.0)
+    w.feed(t=0.02, fault=True)
+    w.feed(t=0.04)  # the fault bit is gone; SAFE_STOP is latched
+    assert w.ctl.safety.state is State.SAFE_STOP
+    with Transport.virtual(channel, [0x301]) as bus:
+        sender = threading.Thread(target=main, args=(["reset", "--config", str(cfg)],))
+        sender.start()
+        frames = []
+        while len(frames) < 3 and (f := bus.recv(2.0)) is not None:
+            frames.append(f)
+        sender.join(5.0)
+    for f in frames:
+        w.ctl.on_frame(f.can_id, f.data, 0.05)
+    assert w.ctl.safety.state is State.INIT
