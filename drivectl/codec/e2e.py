@@ -100,6 +100,7 @@ class E2EReceiver:
         "lost",
         "max_counter_delta",
         "rejected",
+        "total_rejected",
     )
 
     def __init__(self, layout: MessageLayout, can_id: int, max_counter_delta: int = 3) -> None:
@@ -112,6 +113,7 @@ class E2EReceiver:
         self._seed = _seed(can_id)
         self.last_counter: int | None = None
         self.rejected: Counter[Reason] = Counter()
+        self.total_rejected = 0  # the sum of ``rejected``, kept for the per-sample path
         self.lost = 0
 
     def resync(self) -> None:
@@ -122,16 +124,20 @@ class E2EReceiver:
         """The frame's physical values, or None (and one more rejection counted)."""
         if can_id != self.can_id:
             self.rejected[Reason.WRONG_ID] += 1
+            self.total_rejected += 1
             return None
         if len(data) != self.layout.length:
             self.rejected[Reason.WRONG_DLC] += 1
+            self.total_rejected += 1
             return None
         if _crc(self._seed, data) != data[0]:
             self.rejected[Reason.BAD_CRC] += 1
+            self.total_rejected += 1
             return None
         values = self.layout.unpack(data)
         if isinstance(values, str):
             self.rejected[Reason(values)] += 1
+            self.total_rejected += 1
             return None
         counter = int(values[self._counter_i])
         last = self.last_counter
@@ -139,9 +145,11 @@ class E2EReceiver:
             delta = (counter - last) % COUNTER_MODULO
             if delta == 0:
                 self.rejected[Reason.COUNTER_REPEAT] += 1
+                self.total_rejected += 1
                 return None
             if delta > self.max_counter_delta:
                 self.rejected[Reason.COUNTER_JUMP] += 1
+                self.total_rejected += 1
                 self.last_counter = counter
                 return None
             self.lost += delta - 1

@@ -162,10 +162,13 @@ class DrivectlProfile:
         return out
 
     def rejected_total(self, reason: Reason | None = None) -> int:
-        rxs = (self._fb_rx, self._sp_rx, self._cmd_rx)
         if reason is None:
-            return sum(sum(rx.rejected.values()) for rx in rxs)
-        return sum(rx.rejected[reason] for rx in rxs)
+            return (
+                self._fb_rx.total_rejected
+                + self._sp_rx.total_rejected
+                + self._cmd_rx.total_rejected
+            )
+        return sum(rx.rejected[reason] for rx in (self._fb_rx, self._sp_rx, self._cmd_rx))
 
     @property
     def feedback_lost(self) -> int:

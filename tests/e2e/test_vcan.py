@@ -42,6 +42,24 @@ def process(args: list[str], log: Path) -> Iterator[subprocess.Popen[str]]:
                 proc.wait(10)
 
 
+def emulate(channel: str, truth: Path, duration: str) -> list[str]:
+    """The emulator process of these tests: the delay-1 lesson on ``channel``."""
+    return drivectl(
+        "emulate",
+        SCENARIO,
+        "--config",
+        CONFIG,
+        "--can-interface",
+        "socketcan",
+        "--can-channel",
+        channel,
+        "--truth",
+        str(truth),
+        "--duration",
+        duration,
+    )
+
+
 def wait_for(path: Path, text: str, timeout_s: float = 120.0) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -103,20 +121,7 @@ def test_tracks_like_the_sim_then_sigterm_puts_zero_torque_on_the_bus(
         ) as daemon:
             wait_for(tmp_path / "daemon.txt", "started:")
             with process(
-                drivectl(
-                    "emulate",
-                    SCENARIO,
-                    "--config",
-                    CONFIG,
-                    "--can-interface",
-                    "socketcan",
-                    "--can-channel",
-                    vcan0,
-                    "--truth",
-                    str(truth),
-                    "--duration",
-                    str(duration),
-                ),
+                emulate(vcan0, truth, str(duration)),
                 tmp_path / "emulator.txt",
             ) as emulator:
                 assert emulator.wait(duration + 120) == 0
@@ -155,20 +160,7 @@ def test_sigkill_of_the_daemon_lets_the_drive_watchdog_zero_the_torque(
     with process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon:
         wait_for(tmp_path / "daemon.txt", "started:")
         with process(
-            drivectl(
-                "emulate",
-                SCENARIO,
-                "--config",
-                CONFIG,
-                "--can-interface",
-                "socketcan",
-                "--can-channel",
-                vcan0,
-                "--truth",
-                str(truth),
-                "--duration",
-                "10",
-            ),
+            emulate(vcan0, truth, "10"),
             tmp_path / "emulator.txt",
         ) as emulator:
             wait_for(tmp_path / "daemon.txt", "adaptive loop running")

@@ -16,6 +16,15 @@ from drivectl.service.safety import FaultCode
 ROOT = Path(__file__).resolve().parents[2]
 LAYOUTS = compile_dbc((ROOT / "config/drivectl.dbc").read_text())
 DRIVE = load_drive_config(ROOT / "config/drive.yaml")
+# enabled and steered by Setpoint frames
+SETPOINT_DRIVE = dataclasses.replace(
+    DRIVE,
+    service=dataclasses.replace(
+        DRIVE.service,
+        enable="on_setpoint",
+        reference=dataclasses.replace(DRIVE.service.reference, source="can"),
+    ),
+)
 STEP = ReferenceProfile((Segment(float("inf"), Constant(5.0)),))
 
 
@@ -56,15 +65,7 @@ def test_no_torque_before_the_drive_reports_enabled() -> None:
 
 
 def test_enable_on_setpoint_waits_for_the_request() -> None:
-    drive = dataclasses.replace(
-        DRIVE,
-        service=dataclasses.replace(
-            DRIVE.service,
-            enable="on_setpoint",
-            reference=dataclasses.replace(DRIVE.service.reference, source="can"),
-        ),
-    )
-    w = Wire(drive, setpoints=True)
+    w = Wire(SETPOINT_DRIVE, setpoints=True)
     (cmd,) = w.feed()
     assert cmd is not None and not cmd.enable and cmd.torque_nm == 0.0
     w.ctl.on_frame(0x301, w.host.encode_setpoint(Setpoint(3.0, True, False)), 0.01)
@@ -180,15 +181,7 @@ def test_an_invalid_frame_flood_latches_fault_until_the_window_has_passed() -> N
 
 
 def test_withdrawn_enable_ramps_to_a_stop() -> None:
-    drive = dataclasses.replace(
-        DRIVE,
-        service=dataclasses.replace(
-            DRIVE.service,
-            enable="on_setpoint",
-            reference=dataclasses.replace(DRIVE.service.reference, source="can"),
-        ),
-    )
-    w = Wire(drive, setpoints=True)
+    w = Wire(SETPOINT_DRIVE, setpoints=True)
     w.ctl.on_frame(0x301, w.host.encode_setpoint(Setpoint(5.0, True, False)), 0.0)
     w.feed(3.0, t=0.01)
     assert w.ctl.safety.state is State.ADAPTIVE
