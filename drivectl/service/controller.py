@@ -16,7 +16,6 @@ ramp, or zero torque with enable off.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 from drivectl.build import make_loop
@@ -241,8 +240,3 @@ class Controller:
     def reference_values(self, count: int) -> list[float]:
         """r(t_k) of a profile reference for k = 0 .. count-1 (the simulator's column)."""
         return [self.reference.at(k, k * self.ts)[0] for k in range(count)]
-
-    def prediction_error_rms(self, last: int) -> float:
-        eps = [s.result.prediction_error for s in self.samples[-last:]]
-        eps = [e for e in eps if math.isfinite(e)]
-        return math.sqrt(sum(e * e for e in eps) / len(eps)) if eps else math.nan
