@@ -12,7 +12,7 @@ from __future__ import annotations
 import itertools
 import queue
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from enum import StrEnum
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -93,9 +93,7 @@ class CheapCopyVirtualBus(VirtualBus):
         """Send a standard data frame without building a Message for the sender."""
         self._check_if_open()
         timestamp = time.time()
-        for bus_queue in self.channel:
-            if bus_queue is self.queue and not self.receive_own_messages:
-                continue
+        for bus_queue, is_rx in self._receivers():
             bus_queue.put(
                 can.Message(
                     timestamp=timestamp,
@@ -103,18 +101,23 @@ class CheapCopyVirtualBus(VirtualBus):
                     is_extended_id=False,
                     channel=self.channel_id,
                     data=data,
-                    is_rx=bus_queue is not self.queue,
+                    is_rx=is_rx,
                     check=False,
                 )
             )
+
+    def _receivers(self) -> Iterator[tuple[Any, bool]]:
+        """The queues a frame goes to (VirtualBus's rule), each with its is_rx."""
+        for bus_queue in self.channel:
+            if bus_queue is self.queue and not self.receive_own_messages:
+                continue
+            yield bus_queue, bus_queue is not self.queue
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self._check_if_open()
         timestamp = msg.timestamp if self.preserve_timestamps else time.time()
         all_sent = True
-        for bus_queue in self.channel:
-            if bus_queue is self.queue and not self.receive_own_messages:
-                continue
+        for bus_queue, is_rx in self._receivers():
             copy = can.Message(
                 timestamp=timestamp,
                 arbitration_id=msg.arbitration_id,
@@ -125,7 +128,7 @@ class CheapCopyVirtualBus(VirtualBus):
                 dlc=msg.dlc,
                 data=bytes(msg.data),
                 is_fd=msg.is_fd,
-                is_rx=bus_queue is not self.queue,
+                is_rx=is_rx,
                 check=False,
             )
             try:

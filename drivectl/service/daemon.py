@@ -136,9 +136,6 @@ class Daemon:
                             can_log.write(frame.can_id, frame.data, frame.timestamp_s, True)
                             for can_id, data in out:
                                 can_log.write(can_id, data, time.time(), False)
-                    for event in controller.events:
-                        log.info("%s", event)
-                    controller.events.clear()
                 now = monotonic()
                 for can_id, data in controller.tick(now - start):  # feedback timeout
                     transport.send(can_id, data, now + ts)
@@ -147,9 +144,8 @@ class Daemon:
                     log.warning("bus state: %s", bus_state)
                     for can_id, data in controller.on_bus_state(bus_state == BusState.ACTIVE):
                         transport.send(can_id, data, now + ts)
-                for event in controller.events:
-                    log.warning("%s", event)
-                controller.events.clear()
+                if controller.events:
+                    _log_events(controller.events)
                 if telemetry is not None:
                     telemetry.maybe_flush(now)
                 if now - last_gc >= GC_EVERY_S:
@@ -207,6 +203,14 @@ class Daemon:
             if i == 0:
                 time.sleep(ts)
         log.info("stopped: zero torque, enable off sent twice")
+
+
+def _log_events(events: list[str]) -> None:
+    """One line per event, once: stops, faults and warnings at WARNING, the rest at INFO."""
+    for event in events:
+        serious = event.startswith("warning") or "-> SAFE_STOP" in event or "-> FAULT" in event
+        log.log(logging.WARNING if serious else logging.INFO, "%s", event)
+    events.clear()
 
 
 def _test_stall_after() -> float | None:
