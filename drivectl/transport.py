@@ -202,10 +202,17 @@ class Transport:
 
     def _recv_virtual(self, timeout_s: float | None) -> can.Message | None:
         """BusABC.recv for the in-process virtual bus, with the id filter as a set lookup."""
+        bus = self._bus
+        if timeout_s == 0:  # a poll (the simulator's): no clock reads
+            while not bus.queue.empty():
+                msg, _ = bus._recv_internal(0)
+                if msg is None or msg.arbitration_id in self._ids or msg.is_error_frame:
+                    return msg  # type: ignore[no-any-return]
+            return None
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         remaining = timeout_s
         while True:
-            msg, _ = self._bus._recv_internal(remaining)
+            msg, _ = bus._recv_internal(remaining)
             if msg is None or msg.arbitration_id in self._ids or msg.is_error_frame:
                 return msg  # type: ignore[no-any-return]
             if deadline is not None:

@@ -2,9 +2,10 @@
 
     .venv/bin/python tools/bench_loop.py [--frames N]
 
-1. ``Controller.on_frame`` on pre-encoded DriveFeedback frames (decode and
-   validate -> core step -> encode the command, with the 10 Hz status frame),
-   each call timed with perf_counter_ns; median and p99.
+1. ``Controller.on_frame`` in a closed loop with the emulated drive, no bus
+   between (decode and validate -> core step -> supervisor -> encode the
+   command, with the 10 Hz status frame), each call timed with
+   perf_counter_ns; median and p99.
 2. ``drivectl sim`` throughput through the whole pipeline (virtual bus, both
    codecs, emulator) on the lesson scenario stretched to 300 s, and the set-up
    time of one run.
@@ -22,51 +23,60 @@ import statistics
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from drivectl.build import make_profile  # noqa: E402
-from drivectl.codec import DriveFeedback  # noqa: E402
 from drivectl.config import load_drive_config, load_scenario  # noqa: E402
+from drivectl.core.supervisor import State  # noqa: E402
+from drivectl.emulator.drive import DriveEmulator  # noqa: E402
 from drivectl.service.controller import Controller  # noqa: E402
 from drivectl.service.reference_source import ProfileReference  # noqa: E402
 from drivectl.sim import simulate  # noqa: E402
 
 
-def per_sample(frames: int) -> list[int]:
+def per_sample(frames: int) -> tuple[list[int], Counter[str]]:
+    """Time Controller.on_frame in a closed loop with the emulated drive (no bus between):
+    the controller sees the feedback of its own commands, so it runs the path it runs in
+    service (ADAPTIVE), not a replay it would distrust."""
     drive = load_drive_config(ROOT / "config/drive.yaml")
-    scenario = load_scenario(ROOT / "config/scenarios/lesson.yaml")
-    lesson = simulate(scenario, drive).columns["velocity_measured"].tolist()
-    drive_side = make_profile(drive.service.wire, drive.source)
-    data = [
-        drive_side.encode_feedback(
-            DriveFeedback(lesson[k % len(lesson)], True, False, False, False, 0, 0)
-        )
-        for k in range(frames)
-    ]
+    lesson = load_scenario(ROOT / "config/scenarios/lesson.yaml")
+    scenario = dataclasses.replace(lesson, duration_s=frames * lesson.sample_time_s)
     ctl = Controller(
         drive,
         make_profile(drive.service.wire, drive.source),
         ProfileReference(scenario.reference, drive.sample_time_s, 0),
     )
-    fid = ctl.profile.feedback_id
+    emulator = DriveEmulator(
+        scenario, make_profile(drive.service.wire, drive.source), start_enabled=True, seed=1
+    )
     clock = time.perf_counter_ns
     out = [0] * frames
+    states: Counter[str] = Counter()
     gc.collect()
     gc.disable()
-    for k, frame in enumerate(data):
-        t = k * 0.02
+    for k in range(frames):
+        t = k * scenario.sample_time_s
+        feedback = emulator.feedback()
+        assert feedback is not None
         t0 = clock()
-        ctl.on_frame(fid, frame, t)
+        sent = ctl.on_frame(feedback[0], feedback[1], t)
         out[k] = clock() - t0
+        states[State(ctl.safety.state).name] += 1
+        for can_id, data in sent:
+            emulator.on_frame(can_id, data, t)
+        emulator.advance()
         if len(ctl.samples) > 4096:
             del ctl.samples[:2048]
+        if len(emulator.truth) > 4096:
+            del emulator.truth[:2048]
     gc.enable()
     assert ctl.profile.rejected_total() == 0
     out.sort()
-    return out
+    return out, states
 
 
 def sim_rate() -> tuple[float, float, int]:
@@ -112,8 +122,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=100_000)
     args = parser.parse_args()
-    ns = per_sample(args.frames)
+    ns, states = per_sample(args.frames)
     print(f"daemon path per sample       {args.frames} frames (decode -> step -> encode)")
+    print("  supervisor states: " + ", ".join(f"{n} {c}" for n, c in states.most_common()))
     p99 = ns[int(0.99 * len(ns))]
     print(
         f"  median {statistics.median(ns) / 1e3:.2f} us   p99 {p99 / 1e3:.2f} us"

@@ -9,13 +9,16 @@ fails the CRC as well as the id check.
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable, Sequence
 from enum import StrEnum
+from typing import Generic, TypeVar, cast
 
-from drivectl.codec.crc import TABLE
+from drivectl.codec.crc import payload_crc
 from drivectl.codec.layout import MessageLayout
 from drivectl.errors import FrameError
 
 COUNTER_MODULO = 16
+T = TypeVar("T")
 
 
 class Reason(StrEnum):
@@ -30,20 +33,9 @@ class Reason(StrEnum):
     OUT_OF_RANGE = "out_of_range"
 
 
-def _seed(can_id: int) -> int:
-    """The CRC state after the data id bytes (computed once per stream)."""
-    crc = 0xFF
-    for byte in (can_id & 0xFF, (can_id >> 8) & 0xFF):
-        crc = TABLE[crc ^ byte]
-    return crc
-
-
-def _crc(seed: int, data: bytes | bytearray) -> int:
-    crc = seed
-    table = TABLE
-    for i in range(1, len(data)):
-        crc = table[crc ^ data[i]]
-    return crc ^ 0xFF
+def _data_id(can_id: int) -> bytes:
+    """The 16-bit data id the CRC covers first: the CAN id, low byte then high byte."""
+    return bytes((can_id & 0xFF, (can_id >> 8) & 0xFF))
 
 
 def _check_layout(layout: MessageLayout) -> tuple[int, int]:
@@ -63,37 +55,53 @@ def _check_layout(layout: MessageLayout) -> tuple[int, int]:
 class E2ESender:
     """Seals outgoing payloads: the next alive counter, then the CRC."""
 
-    __slots__ = ("_counter_i", "_crc_i", "_seed", "can_id", "counter", "layout")
+    __slots__ = ("_counter_i", "_crc", "_crc_i", "_write", "can_id", "counter", "layout")
 
-    def __init__(self, layout: MessageLayout, can_id: int) -> None:
+    def __init__(
+        self, layout: MessageLayout, can_id: int, fields: Sequence[str] | None = None
+    ) -> None:
+        """``fields``: the signals ``send`` takes, in order (others 0)."""
         self.layout = layout
         self.can_id = can_id
         self._crc_i, self._counter_i = _check_layout(layout)
-        self._seed = _seed(can_id)
+        self._crc = payload_crc(_data_id(can_id), layout.length)
+        self._write = layout.writer([*(fields or ()), "AliveCounter"])
         self.counter = 0
 
     def seal(self, values: list[float]) -> bytes:
         """Pack values (Crc and AliveCounter slots are overwritten); FrameError if out of range."""
         values[self._crc_i] = 0
         values[self._counter_i] = self.counter
-        data = self.layout.pack(values)
+        return self._finish(self.layout.write_int(values))
+
+    def send(self, *values: float) -> bytes:
+        """Pack the values of ``fields`` (others 0); FrameError if out of range."""
+        counter = self.counter
+        raw = self._write(*values, counter)
+        self.counter = (counter + 1) & 0xF  # COUNTER_MODULO 16
+        return (raw | self._crc(raw)).to_bytes(self.layout.length, "little")
+
+    def _finish(self, raw: int) -> bytes:
         self.counter = (self.counter + 1) % COUNTER_MODULO
-        return _crc(self._seed, data).to_bytes(1, "little") + data[1:]
+        return (raw | self._crc(raw)).to_bytes(self.layout.length, "little")
 
 
-class E2EReceiver:
+class E2EReceiver(Generic[T]):
     """Checks incoming frames; rejects and counts, never raises.
 
     Counter rule: a repeat (delta 0) is rejected; a delta above
     ``max_counter_delta`` is rejected as a jump and the stream resynchronizes
     on it; a delta of 2 .. max_counter_delta is accepted and counts the
     frames lost in between (the default 3 accepts two lost frames).
+    ``read`` turns the checked frame (an integer) into values: by default the
+    layout's list of every signal; a wire profile passes a typed reader.
     """
 
     __slots__ = (
-        "_counter_i",
-        "_crc_i",
-        "_seed",
+        "_counter_shift",
+        "_crc",
+        "_length",
+        "_read",
         "can_id",
         "last_counter",
         "layout",
@@ -103,14 +111,23 @@ class E2EReceiver:
         "total_rejected",
     )
 
-    def __init__(self, layout: MessageLayout, can_id: int, max_counter_delta: int = 3) -> None:
+    def __init__(
+        self,
+        layout: MessageLayout,
+        can_id: int,
+        max_counter_delta: int = 3,
+        read: Callable[[int], T | str] | None = None,
+    ) -> None:
         if not 1 <= max_counter_delta < COUNTER_MODULO:
             raise ValueError(f"max_counter_delta must be in 1..15, got {max_counter_delta!r}")
         self.layout = layout
         self.can_id = can_id
         self.max_counter_delta = max_counter_delta
-        self._crc_i, self._counter_i = _check_layout(layout)
-        self._seed = _seed(can_id)
+        _, counter_i = _check_layout(layout)
+        self._counter_shift = layout.signals[counter_i].shift
+        self._crc = payload_crc(_data_id(can_id), layout.length)
+        self._length = layout.length
+        self._read = read or cast("Callable[[int], T | str]", layout.read_int)
         self.last_counter: int | None = None
         self.rejected: Counter[Reason] = Counter()
         self.total_rejected = 0  # the sum of ``rejected``, kept for the per-sample path
@@ -120,36 +137,35 @@ class E2EReceiver:
         """Accept any counter on the next frame (after a deliberate pause)."""
         self.last_counter = None
 
-    def open(self, can_id: int, data: bytes | bytearray) -> list[float] | None:
-        """The frame's physical values, or None (and one more rejection counted)."""
+    def _reject(self, reason: Reason) -> None:
+        self.rejected[reason] += 1
+        self.total_rejected += 1
+
+    def open(self, can_id: int, data: bytes | bytearray) -> T | None:
+        """The frame's values, or None (and one more rejection counted)."""
         if can_id != self.can_id:
-            self.rejected[Reason.WRONG_ID] += 1
-            self.total_rejected += 1
+            self._reject(Reason.WRONG_ID)
             return None
-        if len(data) != self.layout.length:
-            self.rejected[Reason.WRONG_DLC] += 1
-            self.total_rejected += 1
+        if len(data) != self._length:
+            self._reject(Reason.WRONG_DLC)
             return None
-        if _crc(self._seed, data) != data[0]:
-            self.rejected[Reason.BAD_CRC] += 1
-            self.total_rejected += 1
+        raw = int.from_bytes(data, "little")
+        if self._crc(raw) != raw & 0xFF:
+            self._reject(Reason.BAD_CRC)
             return None
-        values = self.layout.unpack(data)
+        values = self._read(raw)
         if isinstance(values, str):
-            self.rejected[Reason(values)] += 1
-            self.total_rejected += 1
+            self._reject(Reason(values))
             return None
-        counter = int(values[self._counter_i])
+        counter = (raw >> self._counter_shift) & 0xF
         last = self.last_counter
         if last is not None:
             delta = (counter - last) % COUNTER_MODULO
             if delta == 0:
-                self.rejected[Reason.COUNTER_REPEAT] += 1
-                self.total_rejected += 1
+                self._reject(Reason.COUNTER_REPEAT)
                 return None
             if delta > self.max_counter_delta:
-                self.rejected[Reason.COUNTER_JUMP] += 1
-                self.total_rejected += 1
+                self._reject(Reason.COUNTER_JUMP)
                 self.last_counter = counter
                 return None
             self.lost += delta - 1

@@ -7,15 +7,15 @@ any other.  For a signed signal the most negative raw value is reserved as
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar, cast
 
 from drivectl.errors import FrameError
 
 NON_FINITE = "non_finite"
 OUT_OF_RANGE = "out_of_range"
+T = TypeVar("T")
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,43 +47,66 @@ def _needs_range_check(s: SignalLayout) -> bool:
     return lo < s.minimum or hi > s.maximum
 
 
-def _unpack_source(signals: Sequence[SignalLayout]) -> str:
-    """``unpack(data)``: the physical values, or NON_FINITE / OUT_OF_RANGE (strings)."""
-    lines = ["def unpack(data):", "    raw = from_bytes(data, 'little')"]
-    items = []
+def _decode_lines(i: int, s: SignalLayout, as_bool: bool = False) -> tuple[list[str], str]:
+    """Statements that check signal ``i`` of ``raw`` and the expression of its value."""
+    field = f"(raw >> {s.shift}) & {s.mask:#x}" if s.shift else f"raw & {s.mask:#x}"
+    if as_bool and s.length == 1 and not s.signed and s.integer:
+        return [], f"{field} != 0"
+    if s.integer and not s.signed and not _needs_range_check(s):
+        return [], field
+    inverse = _inverse_scale(s.scale)
+    scaled = f"v{i} / {inverse!r}" if inverse else f"v{i} * {s.scale!r}"
+    if s.offset:
+        scaled += f" + {s.offset!r}"
+    lines = [f"    v{i} = {field}"]
+    if s.signed:
+        sign = 1 << (s.length - 1)
+        lines += [
+            f"    if v{i} & {sign:#x}:",
+            f"        v{i} -= {1 << s.length:#x}",
+            f"        if v{i} == {-sign}:",
+            "            return NON_FINITE",
+        ]
+    if not s.integer:
+        lines.append(f"    v{i} = {scaled}")
+    if _needs_range_check(s):
+        lines.append(f"    if not {s.minimum!r} <= v{i} <= {s.maximum!r}:")
+        lines.append("        return OUT_OF_RANGE")
+    return lines, f"v{i}"
+
+
+def _reader_source(signals: Sequence[SignalLayout], wanted: Sequence[int] | None) -> str:
+    """``read(raw)`` from the frame as a little-endian integer: every signal is checked;
+    the wanted ones (all, as a list, when None) are returned, 1-bit flags as bools
+    to ``make``; NON_FINITE / OUT_OF_RANGE (strings) when a check fails."""
+    lines = ["def read(raw):"]
+    exprs: dict[int, str] = {}
     for i, s in enumerate(signals):
-        field = f"(raw >> {s.shift}) & {s.mask:#x}" if s.shift else f"raw & {s.mask:#x}"
-        inverse = _inverse_scale(s.scale)
-        scaled = f"v{i} / {inverse!r}" if inverse else f"v{i} * {s.scale!r}"
-        if s.offset:
-            scaled += f" + {s.offset!r}"
-        if s.integer and not s.signed and not _needs_range_check(s):
-            items.append(field)
-            continue
-        lines.append(f"    v{i} = {field}")
-        if s.signed:
-            sign = 1 << (s.length - 1)
-            lines += [
-                f"    if v{i} & {sign:#x}:",
-                f"        v{i} -= {1 << s.length:#x}",
-                f"        if v{i} == {-sign}:",
-                "            return NON_FINITE",
-            ]
-        if not s.integer:
-            lines.append(f"    v{i} = {scaled}")
-        if _needs_range_check(s):
-            lines.append(f"    if not {s.minimum!r} <= v{i} <= {s.maximum!r}:")
-            lines.append("        return OUT_OF_RANGE")
-        items.append(f"v{i}")
-    lines.append("    return [" + ", ".join(items) + "]")
+        if wanted is not None and i not in wanted and not _needs_range_check(s) and not s.signed:
+            continue  # nothing to check, nothing to return
+        body, expr = _decode_lines(i, s, as_bool=wanted is not None)
+        lines += body
+        exprs[i] = expr
+    if wanted is None:
+        lines.append("    return [" + ", ".join(exprs.values()) + "]")
+    else:
+        # make: a NamedTuple class, built without its Python-level __new__ (per-sample path)
+        lines.append("    return new(make, (" + ", ".join(exprs[i] for i in wanted) + ",))")
     return "\n".join(lines)
 
 
-def _pack_source(signals: Sequence[SignalLayout], length: int) -> str:
-    lines = ["def pack(values):"]
+def _writer_source(signals: Sequence[SignalLayout], given: Sequence[int] | None) -> str:
+    """``write(...)`` -> the frame as an integer: from a list of every signal's value
+    (``given`` None), or from positional arguments for the given signals (others 0)."""
+    if given is None:
+        lines = ["def write(values):"] + [f"    v{i} = values[{i}]" for i in range(len(signals))]
+        order = list(range(len(signals)))
+    else:
+        lines = ["def write(" + ", ".join(f"v{i}" for i in given) + "):"]
+        order = list(given)
     parts = []
-    for i, s in enumerate(signals):
-        lines.append(f"    v{i} = values[{i}]")
+    for i in order:
+        s = signals[i]
         lines.append(f"    if not {s.minimum!r} <= v{i} <= {s.maximum!r}:")
         lines.append(f"        refuse({i}, v{i})")
         inverse = _inverse_scale(s.scale)
@@ -95,8 +118,7 @@ def _pack_source(signals: Sequence[SignalLayout], length: int) -> str:
         else:
             r = f"round({offset} / {s.scale!r})"
         parts.append(f"(({r} & {s.mask:#x}) << {s.shift})" if s.shift else f"({r} & {s.mask:#x})")
-    lines.append("    raw = " + " | ".join(parts))
-    lines.append(f"    return raw.to_bytes({length}, 'little')")
+    lines.append("    return " + (" | ".join(parts) if parts else "0"))
     return "\n".join(lines)
 
 
@@ -107,9 +129,12 @@ class MessageLayout:
     DBC's scales (``source()`` shows them); tests check them against cantools.
     ``unpack`` returns the values, or the string NON_FINITE (a signed signal's
     "not available" raw value) or OUT_OF_RANGE (outside the DBC's [min, max]).
+    ``read_int`` / ``write_int`` do the same on the frame as a little-endian
+    integer, and ``reader`` / ``writer`` generate typed variants for a few
+    signals (the per-sample path of the wire profiles).
     """
 
-    __slots__ = ("frame_id", "length", "name", "pack", "signals", "unpack")
+    __slots__ = ("frame_id", "length", "name", "read_int", "signals", "write_int")
 
     def __init__(
         self, name: str, frame_id: int, length: int, signals: tuple[SignalLayout, ...]
@@ -118,19 +143,51 @@ class MessageLayout:
         self.frame_id = frame_id
         self.length = length
         self.signals = signals
+        self.read_int: Callable[[int], list[float] | str] = self._compile(
+            _reader_source(signals, None), "read", None
+        )
+        self.write_int: Callable[[Sequence[float]], int] = self._compile(
+            _writer_source(signals, None), "write", None
+        )
+
+    def _compile(self, source: str, fn: str, make: Any) -> Any:
         scope: dict[str, Any] = {
-            "from_bytes": int.from_bytes,
-            "nan": math.nan,
             "refuse": self._refuse,
+            "make": make,
+            "new": tuple.__new__,
             "NON_FINITE": NON_FINITE,
             "OUT_OF_RANGE": OUT_OF_RANGE,
         }
-        exec(compile(self.source(), f"<layout {name}>", "exec"), scope)
-        self.unpack: Callable[[bytes | bytearray], list[float] | str] = scope["unpack"]
-        self.pack: Callable[[Sequence[float]], bytes] = scope["pack"]
+        exec(compile(source, f"<layout {self.name}>", "exec"), scope)
+        return scope[fn]
 
     def source(self) -> str:
-        return _unpack_source(self.signals) + "\n\n" + _pack_source(self.signals, self.length)
+        return _reader_source(self.signals, None) + "\n\n" + _writer_source(self.signals, None)
+
+    def unpack(self, data: bytes | bytearray) -> list[float] | str:
+        return self.read_int(int.from_bytes(data, "little"))
+
+    def pack(self, values: Sequence[float]) -> bytes:
+        return self.write_int(values).to_bytes(self.length, "little")
+
+    def reader(self, names: Sequence[str], make: type[T]) -> Callable[[int], T | str]:
+        """``read(raw)``: every signal checked, a ``make`` (a NamedTuple class) of the named
+        values returned (1-bit signals as bools), or NON_FINITE / OUT_OF_RANGE."""
+        if not issubclass(make, tuple):
+            raise TypeError(f"Expected a NamedTuple class, but got {make!r}.")
+        wanted = [self.index(n) for n in names]
+        return cast(
+            "Callable[[int], T | str]",
+            self._compile(_reader_source(self.signals, wanted), "read", make),
+        )
+
+    def writer(self, names: Sequence[str]) -> Callable[..., int]:
+        """``write(*values of names)`` -> the frame as an integer, the other signals 0;
+        FrameError when a value is outside its signal's range."""
+        given = [self.index(n) for n in names]
+        return cast(
+            "Callable[..., int]", self._compile(_writer_source(self.signals, given), "write", None)
+        )
 
     def index(self, name: str) -> int:
         for i, s in enumerate(self.signals):

@@ -9,7 +9,8 @@ counters are its own.  The profile is pure: text in, values and bytes out.
 from __future__ import annotations
 
 from collections import Counter
-from typing import Any, NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple, TypeVar
 
 import cantools
 
@@ -18,6 +19,7 @@ from drivectl.codec.layout import MessageLayout, compile_message
 from drivectl.errors import FrameError
 
 DBC_NODE = 1
+T = TypeVar("T")
 LATCH_MODES = ("lockstep", "next_sample", "on_receipt", "unknown")
 
 
@@ -117,7 +119,12 @@ def compile_dbc(dbc_text: str) -> dict[str, MessageLayout]:
 
 
 class DrivectlProfile:
-    """Encode and decode the four messages of one node; counts rejections by reason."""
+    """Encode and decode the four messages of one node; counts rejections by reason.
+
+    ``decode_feedback(can_id, data)`` and ``encode_command(torque_nm, enable)`` (the
+    controller's per-sample pair) and ``decode_command(can_id, data)`` (the drive's)
+    are attributes bound in ``__init__`` straight to the stream's receiver or sender.
+    """
 
     name = "drivectl"
 
@@ -133,17 +140,32 @@ class DrivectlProfile:
         self.status_id = self.ids["ControllerStatus"]
         self.setpoint_id = self.ids["Setpoint"]
         self._maps = {name: _Map(layouts[name], FIELDS[name]) for name in FIELDS}
-        self._fb_rx = E2EReceiver(layouts["DriveFeedback"], self.feedback_id, max_counter_delta)
-        self._sp_rx = E2EReceiver(layouts["Setpoint"], self.setpoint_id, max_counter_delta)
-        self._cmd_rx = E2EReceiver(layouts["TorqueCommand"], self.command_id, max_counter_delta)
-        self._fb_tx = E2ESender(layouts["DriveFeedback"], self.feedback_id)
-        self._sp_tx = E2ESender(layouts["Setpoint"], self.setpoint_id)
-        self._cmd_tx = E2ESender(layouts["TorqueCommand"], self.command_id)
-        m = self._maps["DriveFeedback"].indices
-        self._fb_idx = m
-        self._cmd_idx = self._maps["TorqueCommand"].indices
-        self._sp_idx = self._maps["Setpoint"].indices
-        self._cmd_template = [0.0] * self._maps["TorqueCommand"].width
+
+        def signals(name: str) -> list[str]:
+            return list(FIELDS[name].values())
+
+        def rx(name: str, make: type[T]) -> E2EReceiver[T]:
+            read = layouts[name].reader(signals(name), make)
+            return E2EReceiver(layouts[name], self.ids[name], max_counter_delta, read)
+
+        def tx(name: str) -> E2ESender:
+            return E2ESender(layouts[name], self.ids[name], signals(name))
+
+        self._fb_rx = rx("DriveFeedback", DriveFeedback)
+        self._sp_rx = rx("Setpoint", Setpoint)
+        self._cmd_rx = rx("TorqueCommand", TorqueCommand)
+        self._fb_tx = tx("DriveFeedback")
+        self._sp_tx = tx("Setpoint")
+        self._cmd_tx = tx("TorqueCommand")
+        # the per-sample path: bound straight to the receivers and senders
+        self.decode_feedback: Callable[[int, bytes | bytearray], DriveFeedback | None]
+        self.decode_feedback = self._fb_rx.open
+        self.encode_command: Callable[[float, bool], bytes] = self._cmd_tx.send
+        self.decode_command: Callable[[int, bytes | bytearray], TorqueCommand | None]
+        self.decode_command = self._cmd_rx.open
+        self._status_read = layouts["ControllerStatus"].reader(
+            signals("ControllerStatus"), ControllerStatus
+        )
 
     @classmethod
     def from_dbc(cls, dbc_text: str, node_id: int, max_counter_delta: int = 3) -> DrivectlProfile:
@@ -172,40 +194,21 @@ class DrivectlProfile:
 
     @property
     def feedback_lost(self) -> int:
+        """DriveFeedback frames lost so far (counter deltas above 1 that were accepted)."""
         return self._fb_rx.lost
+
+    @property
+    def feedback_stream(self) -> E2EReceiver[DriveFeedback]:
+        """The DriveFeedback receiver (its ``lost`` count, read per sample)."""
+        return self._fb_rx
 
     def resync_feedback(self) -> None:
         self._fb_rx.resync()
 
     # -- controller side
 
-    def decode_feedback(self, can_id: int, data: bytes | bytearray) -> DriveFeedback | None:
-        v = self._fb_rx.open(can_id, data)
-        if v is None:
-            return None
-        i = self._fb_idx
-        return DriveFeedback(
-            v[i[0]],
-            v[i[1]] != 0,
-            v[i[2]] != 0,
-            v[i[3]] != 0,
-            v[i[4]] != 0,
-            int(v[i[5]]),
-            int(v[i[6]]),
-        )
-
-    def encode_command(self, torque_nm: float, enable: bool) -> bytes:
-        values = self._cmd_template.copy()
-        values[self._cmd_idx[0]] = torque_nm
-        values[self._cmd_idx[1]] = enable
-        return self._cmd_tx.seal(values)
-
     def decode_setpoint(self, can_id: int, data: bytes | bytearray) -> Setpoint | None:
-        v = self._sp_rx.open(can_id, data)
-        if v is None:
-            return None
-        i = self._sp_idx
-        return Setpoint(v[i[0]], v[i[1]] != 0, v[i[2]] != 0)
+        return self._sp_rx.open(can_id, data)
 
     def encode_status(self, status: ControllerStatus) -> bytes:
         m = self._maps["ControllerStatus"]
@@ -218,36 +221,17 @@ class DrivectlProfile:
         return layout.pack(values)
 
     def decode_status(self, data: bytes | bytearray) -> ControllerStatus:
-        m = self._maps["ControllerStatus"]
-        v = m.layout.unpack(data)
+        v = self._status_read(int.from_bytes(data, "little"))
         if isinstance(v, str):
             raise FrameError(f"Expected a valid ControllerStatus, but got a {v} value.")
-        i = m.indices
-        return ControllerStatus(
-            int(v[i[0]]),
-            int(v[i[1]]),
-            v[i[2]],
-            v[i[3]],
-            v[i[4]],
-            v[i[5]] != 0,
-            v[i[6]] != 0,
-            v[i[7]] != 0,
-            v[i[8]] != 0,
-        )
+        return v
 
     # -- drive side (the emulator)
 
     def encode_feedback(self, fb: DriveFeedback) -> bytes:
-        return self._fb_tx.seal(self._maps["DriveFeedback"].to_values(fb))
-
-    def decode_command(self, can_id: int, data: bytes | bytearray) -> TorqueCommand | None:
-        v = self._cmd_rx.open(can_id, data)
-        if v is None:
-            return None
-        i = self._cmd_idx
-        return TorqueCommand(v[i[0]], v[i[1]] != 0)
+        return self._fb_tx.send(*fb)
 
     # -- host side
 
     def encode_setpoint(self, sp: Setpoint) -> bytes:
-        return self._sp_tx.seal(self._maps["Setpoint"].to_values(sp))
+        return self._sp_tx.send(*sp)

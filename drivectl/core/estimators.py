@@ -10,7 +10,6 @@ No I/O, no clock: the caller decides when a regression is complete.
 
 from __future__ import annotations
 
-import math
 from typing import Protocol
 
 from drivectl.core.zoh import DiscretePlant, ParameterBox
@@ -80,10 +79,12 @@ class NormalizedGradient:
         b = self.b
         d = self.d
         eps = y_next - (a * y + b * u + d)
-        if self.frozen or not abs(eps) > self.dead_zone or not math.isfinite(eps):
+        # x - x != 0.0: x is nan or +-inf (math.isfinite without the call, per sample)
+        if self.frozen or not abs(eps) > self.dead_zone or eps - eps != 0.0:
             return eps, False
         step = self.gain * (eps / (self.normalization + y * y + u * u + 1.0))
-        if not math.isfinite(step * (abs(y) + abs(u) + 1.0)):
+        check = step * (abs(y) + abs(u) + 1.0)
+        if check - check != 0.0:
             return eps, False  # absurd inputs (the codec rejects them first): never NaN
         box = self.box
         a += step * y

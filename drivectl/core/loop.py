@@ -165,5 +165,9 @@ class AdaptiveLoop:
         )
 
     def step(self, y: float, reference: float, reference_ahead: float | None = None) -> StepResult:
-        self.observe(y)
+        """``observe(y)`` then ``command(...)`` (observe's body inline: the per-sample path)."""
+        if self._has_regressor and y - y == 0.0:
+            self._eps, self._adapted = self.estimator.update(self._y_prev, self._sent[0], y)
+        else:
+            self._eps, self._adapted = math.nan, False
         return self.command(y, reference, reference_ahead)

@@ -7,53 +7,74 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from operator import mul
 
 from drivectl.core.zoh import ParameterBox
 
 
 class WindowedRms:
-    """RMS of the last ``n`` finite values."""
+    """RMS of the last ``n`` finite values; ``full`` once ``n`` have been seen.
 
-    __slots__ = ("_sum", "_values")
+    A ring of the squares and a running sum, recomputed exactly each time the
+    ring wraps so that rounding cannot build up over hours of samples.
+    """
+
+    __slots__ = ("_count", "_i", "_squares", "_sum", "full", "rms")
 
     def __init__(self, n: int) -> None:
-        self._values: deque[float] = deque(maxlen=max(1, n))
+        self._squares = [0.0] * max(1, n)
+        self._i = 0
+        self._count = 0
         self._sum = 0.0
+        self.full = False
+        self.rms = 0.0
 
     def add(self, x: float) -> float:
         if x - x != 0.0:  # nan or inf: not a residual sample
             return self.rms
-        if len(self._values) == self._values.maxlen:
-            self._sum -= self._values[0] ** 2
-        self._values.append(x)
-        self._sum += x * x
-        return self.rms
-
-    @property
-    def full(self) -> bool:
-        return len(self._values) == self._values.maxlen
-
-    @property
-    def rms(self) -> float:
-        return math.sqrt(max(self._sum, 0.0) / len(self._values)) if self._values else 0.0
+        squares = self._squares
+        i = self._i
+        x2 = x * x
+        self._sum += x2 - squares[i]
+        squares[i] = x2
+        i += 1
+        if i == len(squares):
+            i = 0
+            self._sum = math.fsum(squares)
+            self._count = len(squares)
+            self.full = True
+        elif not self.full:
+            self._count = i
+        self._i = i
+        rms = math.sqrt(self._sum / self._count) if self._sum > 0.0 else 0.0
+        self.rms = rms
+        return rms
 
 
 class WindowedShare:
     """The share of the last ``n`` flags that were true."""
 
-    __slots__ = ("_flags", "_true")
+    __slots__ = ("_count", "_flags", "_i", "_true")
 
     def __init__(self, n: int) -> None:
-        self._flags: deque[bool] = deque(maxlen=max(1, n))
+        self._flags = [False] * max(1, n)
+        self._i = 0
+        self._count = 0
         self._true = 0
 
     def add(self, flag: bool) -> float:
-        if len(self._flags) == self._flags.maxlen:
-            self._true -= self._flags[0]
-        self._flags.append(flag)
-        self._true += flag
-        return self._true / len(self._flags)
+        flags = self._flags
+        i = self._i
+        self._true += flag - flags[i]
+        flags[i] = flag
+        i += 1
+        n = len(flags)
+        if i == n:
+            i = 0
+        if self._count < n:
+            self._count += 1
+        self._i = i
+        return self._true / self._count
 
 
 class EventRate:
@@ -97,52 +118,97 @@ def smallest_eigenvalue_3x3(g: list[float]) -> float:
 
 
 class Excitation:
-    """The windowed information matrix sum psi psi^T, psi = [y, u, 1], and its least eigenvalue."""
+    """The windowed information matrix sum psi psi^T, psi = [y, u, 1], and its least eigenvalue.
 
-    __slots__ = ("_g", "_psi")
+    Kept in blocks of ``block`` samples: a sample is two appends; each full block
+    is summed once into a ring of block sums, and the least eigenvalue of the
+    window (the last ``n`` samples rounded up to whole blocks) is updated then.
+    The running total is recomputed exactly from the ring each time it wraps.
+    """
 
-    def __init__(self, n: int) -> None:
-        self._psi: deque[tuple[float, float]] = deque(maxlen=max(1, n))
-        self._g = [0.0] * 6
+    __slots__ = ("_block", "_g", "_i", "_ring", "_us", "_ys", "smallest")
 
-    def add(self, y: float, u: float) -> None:
+    def __init__(self, n: int, block: int = 10) -> None:
+        self._block = max(1, block)
+        blocks = max(1, -(-n // self._block))
+        self._ring: list[tuple[float, ...]] = [(0.0,) * 6] * blocks
+        self._i = 0
+        self._g = [0.0] * 6  # the ring's total
+        self._ys: list[float] = []
+        self._us: list[float] = []
+        self.smallest = 0.0  # of the whole blocks in the window
+
+    def add(self, y: float, u: float) -> float:
+        """Add one regressor; the least eigenvalue as of the last whole block."""
         if y - y != 0.0 or u - u != 0.0:
-            return
+            return self.smallest
+        ys = self._ys
+        ys.append(y)
+        self._us.append(u)
+        if len(ys) == self._block:
+            self._close_block()
+        return self.smallest
+
+    def _close_block(self) -> None:
+        ys, us = self._ys, self._us
+        block = _block_sums(ys, us)
+        ring = self._ring
+        i = self._i
+        old = ring[i]
+        ring[i] = block
+        i += 1
+        if i == len(ring):
+            i = 0
+            self._g = [math.fsum(column) for column in zip(*ring, strict=True)]
+        else:
+            self._g = [g + n - o for g, n, o in zip(self._g, block, old, strict=True)]
+        self._i = i
+        ys.clear()
+        us.clear()
         g = self._g
-        if len(self._psi) == self._psi.maxlen:
-            oy, ou = self._psi[0]
-            g[0] -= oy * oy
-            g[1] -= oy * ou
-            g[2] -= oy
-            g[3] -= ou * ou
-            g[4] -= ou
-            g[5] -= 1.0
-        self._psi.append((y, u))
-        g[0] += y * y
-        g[1] += y * u
-        g[2] += y
-        g[3] += u * u
-        g[4] += u
-        g[5] += 1.0
+        self.smallest = smallest_eigenvalue_3x3(g) if g[5] > 0.0 else 0.0
+
+    def matrix(self) -> list[float]:
+        """[g00 g01 g02 g11 g12 g22] of the whole blocks and the block being filled."""
+        partial = _block_sums(self._ys, self._us)
+        return [g + p for g, p in zip(self._g, partial, strict=True)]
 
     def smallest_eigenvalue(self) -> float:
-        return smallest_eigenvalue_3x3(self._g) if self._psi else 0.0
+        """Of ``matrix()`` (the partial block included)."""
+        g = self.matrix()
+        return smallest_eigenvalue_3x3(g) if g[5] > 0.0 else 0.0
 
 
-@dataclass(frozen=True, slots=True)
+def _block_sums(ys: list[float], us: list[float]) -> tuple[float, ...]:
+    return (
+        sum(map(mul, ys, ys)),
+        sum(map(mul, ys, us)),
+        sum(ys),
+        sum(map(mul, us, us)),
+        sum(us),
+        float(len(ys)),
+    )
+
+
 class BoundContact:
-    """How long each estimate has been pinned at a face of the box (in samples)."""
+    """Is any estimate pinned at a face of the box (within ``tolerance``)?
 
-    box: ParameterBox
-    tolerance: float = 1e-9
+    ``faces``: (a_min, a_max, b_min, b_max, d_min, d_max) moved inwards by the
+    tolerance; an estimate is pinned unless strictly between its two."""
+
+    __slots__ = ("box", "faces")
+
+    def __init__(self, box: ParameterBox, tolerance: float = 1e-9) -> None:
+        self.box = box
+        self.faces = (
+            box.a_min + tolerance,
+            box.a_max - tolerance,
+            box.b_min + tolerance,
+            box.b_max - tolerance,
+            box.d_min + tolerance,
+            box.d_max - tolerance,
+        )
 
     def pinned(self, a: float, b: float, d: float) -> bool:
-        box, tol = self.box, self.tolerance
-        return (
-            abs(a - box.a_min) <= tol
-            or abs(a - box.a_max) <= tol
-            or abs(b - box.b_min) <= tol
-            or abs(b - box.b_max) <= tol
-            or abs(d - box.d_min) <= tol
-            or abs(d - box.d_max) <= tol
-        )
+        a_lo, a_hi, b_lo, b_hi, d_lo, d_hi = self.faces
+        return not (a_lo < a < a_hi and b_lo < b < b_hi and d_lo < d < d_hi)

@@ -101,23 +101,25 @@ class ReferenceProfile:
 class ProfileCursor:
     """``value_at`` for times that mostly increase: remembers the current segment."""
 
-    __slots__ = ("_i", "_profile", "_start")
+    __slots__ = ("_end", "_final", "_i", "_profile", "_start")
 
     def __init__(self, profile: ReferenceProfile) -> None:
         self._profile = profile
         self._i = 0
         self._start = 0.0
+        self._end = profile.segments[-1].until_s - TIME_EPS_S
+        self._final = profile.value_at(math.inf) if math.isfinite(self._end) else math.nan
 
     def value_at(self, t_s: float) -> float:
+        if not t_s < self._end:
+            return self._final  # past the last segment: its final value holds
         segments = self._profile.segments
         if t_s < self._start - TIME_EPS_S:  # went back: start over
             self._i, self._start = 0, 0.0
         i = self._i
-        while i < len(segments) and not t_s < segments[i].until_s - TIME_EPS_S:
+        while not t_s < segments[i].until_s - TIME_EPS_S:
             self._start = segments[i].until_s
             i += 1
         self._i = i
-        if i == len(segments):
-            return self._profile.value_at(t_s)
         seg = segments[i]
         return seg.shape.at(t_s - self._start, seg.until_s - self._start)

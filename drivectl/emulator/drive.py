@@ -55,6 +55,9 @@ class Truth(NamedTuple):
     watchdog_tripped: bool
 
 
+_new_feedback = tuple.__new__  # DriveFeedback without its Python-level __new__ (per sample)
+
+
 class DriveEmulator:
     def __init__(
         self,
@@ -104,61 +107,86 @@ class DriveEmulator:
         self._fault_rng = np.random.default_rng((scenario.seed if seed is None else seed) + 1)
         self._stuck: float | None = None
         self._last_frame: bytes | None = None
+        self._now: dict[str, FaultSpec] = {}
+        self._latch_index = LATCH_MODES.index(self.latch)
+        self._feedback_id = profile.feedback_id
+        self._update_active()
 
     # -- the wire
 
     def _active(self, kind: str) -> FaultSpec | None:
-        t = self.k * self.ts
-        for f in self.faults:
-            if f.kind == kind and f.active(t, self.ts):
-                return f
-        return None
+        """The first fault of this kind active in sample k (``_now``, updated per sample)."""
+        return self._now.get(kind)
+
+    def _update_active(self) -> None:
+        if self.faults:
+            t = self.k * self.ts
+            # reversed: where two faults of a kind overlap, the first listed wins
+            self._now = {f.kind: f for f in reversed(self.faults) if f.active(t, self.ts)}
 
     def feedback(self) -> tuple[int, bytes] | None:
         """The DriveFeedback frame of sample k, or None when a fault keeps it off the bus."""
-        if self._active("stop_publishing") or self._active("bus_silence"):
+        now = self._now
+        y = self.y_meas
+        fault = False
+        if now:
+            faulty = self._faulty_measurement(now, y)
+            if faulty is None:
+                return None
+            y, fault = faulty
+        else:
+            self._stuck = None
+        fb = _new_feedback(
+            DriveFeedback,
+            (
+                min(max(y, -20000.0), 20000.0),
+                self.enabled and not fault,
+                fault,
+                self.tripped,
+                False,  # torque_limited
+                self.input_delay_samples,
+                self._latch_index,
+            ),
+        )
+        data = self.profile.encode_feedback(fb)
+        if now:
+            data = self._faulty_frame(now, data)
+        self._last_frame = data
+        return self._feedback_id, data
+
+    def _faulty_measurement(self, now: dict[str, FaultSpec], y: float) -> tuple[float, bool] | None:
+        """The velocity to publish and the drive-fault bit under the active faults, or None."""
+        if "stop_publishing" in now or "bus_silence" in now:
             return None
-        drop = self._active("drop_frames")
+        drop = now.get("drop_frames")
         if drop is not None and self._fault_rng.random() < drop.probability:
             return None
-        y = self.y_meas
-        stuck = self._active("stuck_value")
-        if stuck is not None:
+        if "stuck_value" in now:
             if self._stuck is None:
                 self._stuck = y
             y = self._stuck
         else:
             self._stuck = None
-        noise = self._active("noise_burst")
+        noise = now.get("noise_burst")
         if noise is not None:
             y += noise.magnitude * float(self._fault_rng.standard_normal())
-        spike = self._active("velocity_spike")
+        spike = now.get("velocity_spike")
         if spike is not None:
             y += spike.magnitude
-        fault = self._active("drive_fault") is not None
-        fb = DriveFeedback(
-            velocity_rad_s=min(max(y, -20000.0), 20000.0),
-            enabled=self.enabled and not fault,
-            drive_fault=fault,
-            watchdog_tripped=self.tripped,
-            torque_limited=False,
-            input_delay_samples=self.input_delay_samples,
-            latch_mode=LATCH_MODES.index(self.latch),
-        )
-        data = self.profile.encode_feedback(fb)
-        if self._active("replay_counter") and self._last_frame is not None:
-            data = self._last_frame
-        elif self._active("corrupt_crc"):
-            data = bytes([data[0] ^ 0x5A]) + data[1:]
-        elif self._active("nan_payload"):
+        return y, "drive_fault" in now
+
+    def _faulty_frame(self, now: dict[str, FaultSpec], data: bytes) -> bytes:
+        if "replay_counter" in now and self._last_frame is not None:
+            return self._last_frame
+        if "corrupt_crc" in now:
+            return bytes([data[0] ^ 0x5A]) + data[1:]
+        if "nan_payload" in now:
             raw = bytearray(data)
             raw[2:6] = (-(2**31)).to_bytes(4, "little", signed=True)  # "not available"
-            raw[0] = crc8_sae_j1850(
-                bytes([self.profile.feedback_id & 0xFF, self.profile.feedback_id >> 8]) + raw[1:]
-            )
-            data = bytes(raw)
-        self._last_frame = data
-        return self.profile.feedback_id, data
+            fid = self._feedback_id
+            raw[0] = crc8_sae_j1850(bytes([fid & 0xFF, fid >> 8]) + raw[1:])
+            return bytes(raw)
+        return data
 
     def on_frame(self, can_id: int, data: bytes, t_s: float) -> None:
         """A frame received at ``t_s`` (seconds since t_0)."""
@@ -216,6 +244,7 @@ class DriveEmulator:
         self.y_meas = self._measure(self.y)
         self._latch_for_next_sample()
         self.k += 1
+        self._update_active()
 
     def _latch_for_next_sample(self) -> None:
         if self._received is None:

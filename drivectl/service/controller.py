@@ -28,6 +28,8 @@ from drivectl.service.safety import Safety
 
 Outgoing = list[tuple[int, bytes]]
 STOPPED_STATES = (State.SAFE_STOP, State.FAULT)
+# enum members as module constants: a class attribute lookup costs ~0.2 us per sample here
+_INIT = State.INIT
 
 
 class Sample(NamedTuple):
@@ -45,9 +47,13 @@ class Sample(NamedTuple):
     excitation: float  # smallest eigenvalue of the windowed information matrix
 
 
+_new_sample = tuple.__new__  # Sample without its Python-level __new__ (per-sample path)
+
+
 class Controller:
     __slots__ = (
         "_ahead",
+        "_feedback_stream",
         "_lost_seen",
         "_on_setpoint",
         "_rejected_seen",
@@ -82,6 +88,7 @@ class Controller:
         self.events: list[str] = []  # things worth one log line, drained by the shell
         self.feedback: DriveFeedback | None = None
         self._lost_seen = 0
+        self._feedback_stream = profile.feedback_stream
         self._rejected_seen = 0
         self._on_setpoint = drive.service.enable == "on_setpoint"
         self._status_every = max(1, round(1.0 / (drive.service.status_rate_hz * self.ts)))
@@ -117,16 +124,16 @@ class Controller:
         profile = self.profile
         safety = self.safety
         fb = profile.decode_feedback(profile.feedback_id, data)
-        tripped = self._count_rejections(now_s)
-        if fb is None:
-            return tripped
+        if fb is None:  # rejected (and counted by reason)
+            return self._count_rejections(now_s)
         if self.feedback is None:
             self._announce(fb)
         self.feedback = fb
         safety.on_feedback(fb, now_s)
         want = self.reference.enable_request if self._on_setpoint else True
-        state = safety.state
-        if state is State.INIT:
+        supervisor = safety.supervisor
+        state = supervisor.state
+        if state is _INIT:
             if not want or not fb.enabled or fb.drive_fault or fb.watchdog_tripped:
                 # ask the drive to enable, or acknowledge its fault or watchdog with enable off
                 ack = fb.drive_fault or fb.watchdog_tripped
@@ -138,33 +145,38 @@ class Controller:
             self.events.append("drive enabled: adaptive loop running")
         elif not want and state in (State.ADAPTIVE, State.FALLBACK):
             safety.request_stop()
-        if profile.feedback_lost != self._lost_seen:
-            self._lost_seen = profile.feedback_lost
+        lost = self._feedback_stream.lost
+        if lost != self._lost_seen:
+            self._lost_seen = lost
             self.loop.gap()
         k = self.k
         r, r_ahead = self.reference.at(k, now_s)
         y = fb.velocity_rad_s
         res = self.loop.step(y, r, r_ahead)
-        if safety.state in STOPPED_STATES:
+        if supervisor.state in STOPPED_STATES:
             self.loop.override(0.0)
             u = 0.0
         else:
             u = safety.shape_command(res, r, y)
-        enable = safety.state not in STOPPED_STATES
+        state = supervisor.state
+        enable = state not in STOPPED_STATES
         out = [(profile.command_id, profile.encode_command(u, enable))]
-        self.running = enable and safety.state is not State.INIT
+        self.running = enable and state is not _INIT
         self.samples.append(
-            Sample(
-                k,
-                k * self.ts,
-                r,
-                y,
-                res,
-                u,
-                int(safety.state),
-                int(safety.fault_code),
-                safety.flags,
-                safety.min_eigenvalue,
+            _new_sample(
+                Sample,
+                (
+                    k,
+                    k * self.ts,
+                    r,
+                    y,
+                    res,
+                    u,
+                    state,
+                    safety.fault_code,
+                    safety.flags,
+                    safety.min_eigenvalue,
+                ),
             )
         )
         self.k = k + 1
@@ -173,7 +185,7 @@ class Controller:
             countdown = self._status_every
             out.append((profile.status_id, profile.encode_status(self.status(res))))
         self._status_countdown = countdown
-        return self._drain(out)
+        return self._drain(out) if safety.events else out
 
     def _drain(self, out: Outgoing) -> Outgoing:
         if self.safety.events:

@@ -17,6 +17,7 @@ from drivectl.core.law import shape
 from drivectl.core.loop import AdaptiveLoop, StepResult
 from drivectl.core.monitors import BoundContact, EventRate, Excitation, WindowedRms, WindowedShare
 from drivectl.core.supervisor import State, Supervisor, Trigger
+from drivectl.core.zoh import DiscretePlant
 
 
 class FaultCode(IntEnum):  # ControllerStatus.FaultCode
@@ -38,6 +39,15 @@ class Flag(IntEnum):  # bits of the telemetry's "monitors" column
     SATURATION_FREEZE = 4
     LOW_EXCITATION = 8
     STALE_SETPOINT = 16
+
+
+# enum members as module constants: a class attribute lookup costs ~0.2 us per sample here
+_ADAPTIVE = State.ADAPTIVE
+_FALLBACK = State.FALLBACK
+_STOPPING = State.STOPPING
+_RESIDUAL = int(Flag.RESIDUAL)
+_BOUND_CONTACT = int(Flag.BOUND_CONTACT)
+_SATURATION_FREEZE = int(Flag.SATURATION_FREEZE)
 
 
 class Safety:
@@ -62,7 +72,8 @@ class Safety:
         self._trust_limit = samples(cfg.trust_time_s)
         self._pinned = 0
         self._good = 0
-        self.trusted = loop.estimator.theta
+        theta = loop.estimator.theta
+        self.trusted = (theta.a, theta.b, theta.d)  # the last estimates the monitors trusted
         self.tau_c_s = cfg.fallback_time_constant_s or 2.0 * drive.reference_time_constant_s
         self.pi = FallbackPi(self._gains(), drive.control.torque_limit, ts)
         self._limit = drive.control.torque_limit
@@ -80,7 +91,8 @@ class Safety:
         self._u_good = 0.0
         self._since_outlier = 0
         self._window = samples(cfg.residual_window_s)
-        self._k = 0
+        self._half_threshold = 0.5 * cfg.residual_threshold_rad_s
+        self._overspeed_rad_s = cfg.max_speed_rad_s * (1.0 + cfg.overspeed_margin)
         self.events: list[str] = []
 
     # -- triggers
@@ -147,10 +159,11 @@ class Safety:
     def on_feedback(self, fb: DriveFeedback, now_s: float) -> None:
         self.last_feedback_s = now_s
         self.last_feedback = fb
-        if fb.drive_fault or fb.watchdog_tripped:
+        velocity, _, drive_fault, watchdog_tripped, _, _, _ = fb
+        if drive_fault or watchdog_tripped:
             self.fire(Trigger.DRIVE_FAULT, FaultCode.DRIVE)
-        speed = abs(fb.velocity_rad_s)
-        if speed > self.cfg.max_speed_rad_s * (1.0 + self.cfg.overspeed_margin):
+        speed = abs(velocity)
+        if speed > self._overspeed_rad_s:
             self.fire(Trigger.OVERSPEED, FaultCode.OVERSPEED)
         elif speed > self.cfg.max_speed_rad_s and self.state in (State.ADAPTIVE, State.FALLBACK):
             self.fire(Trigger.STOP, FaultCode.SPEED_LIMIT)
@@ -172,15 +185,15 @@ class Safety:
     def shape_command(self, res: StepResult, reference: float, y: float) -> float:
         """The command to send for this sample, given the adaptive law's candidate."""
         self._monitor(res, reference, y)
-        state = self.state
+        state = self.supervisor.state
         u_prev = self._u_prev_sent
-        if state is State.STOPPING and self._stop_pending:
+        if state is _STOPPING and self._stop_pending:
             self._begin_stop(y)
-        if state is State.ADAPTIVE:
+        if state is _ADAPTIVE:
             u = res.command
-        elif state is State.FALLBACK:
+        elif state is _FALLBACK:
             u = shape(self.pi.command(reference, y), u_prev, self._limit, self._max_step)
-        elif state is State.STOPPING:
+        elif state is _STOPPING:
             self._stop_ref = math.copysign(
                 max(0.0, abs(self._stop_ref) - self.cfg.stop_decel_rad_s2 * self.ts), self._stop_ref
             )
@@ -198,54 +211,57 @@ class Safety:
         return u
 
     def _monitor(self, res: StepResult, reference: float, y: float) -> None:
-        state_before = self.state
-        est = self.loop.estimator
+        _, _, applied, eps, _, saturated, a_hat, b_hat, d_hat, _ = res
+        state_before = self.supervisor.state
+        cfg = self.cfg
         flags = 0
-        rms = self.residual.add(res.prediction_error)
-        self.excitation.add(y, res.applied)
-        self._k += 1
-        if self._k % 10 == 0:
-            self.min_eigenvalue = self.excitation.smallest_eigenvalue()
-        if self.residual.full and rms > self.cfg.residual_threshold_rad_s:
-            flags |= Flag.RESIDUAL
-        pinned = self.bound.pinned(res.a_hat, res.b_hat, res.d_hat)
-        self._pinned = self._pinned + 1 if pinned else 0
-        if self._pinned > self._bound_limit:
-            flags |= Flag.BOUND_CONTACT
-        share = self.saturation.add(res.saturated)
-        if state_before is State.ADAPTIVE:
-            frozen = share > self.cfg.saturation_share
+        residual = self.residual
+        rms = residual.add(eps)
+        self.min_eigenvalue = self.excitation.add(y, applied)
+        if residual.full and rms > cfg.residual_threshold_rad_s:
+            flags = _RESIDUAL
+        a_lo, a_hi, b_lo, b_hi, d_lo, d_hi = self.bound.faces  # BoundContact.pinned, inline
+        pinned = not (a_lo < a_hat < a_hi and b_lo < b_hat < b_hi and d_lo < d_hat < d_hi)
+        if pinned:
+            self._pinned += 1
+            if self._pinned > self._bound_limit:
+                flags |= _BOUND_CONTACT
+        else:
+            self._pinned = 0
+        share = self.saturation.add(saturated)
+        if state_before is _ADAPTIVE:
+            est = self.loop.estimator
+            frozen = share > cfg.saturation_share
             if frozen:
-                flags |= Flag.SATURATION_FREEZE
+                flags |= _SATURATION_FREEZE
             est.frozen = frozen
-            if flags & Flag.RESIDUAL or flags & Flag.BOUND_CONTACT:
-                code = FaultCode.RESIDUAL if flags & Flag.RESIDUAL else FaultCode.BOUND_CONTACT
+            if flags & (_RESIDUAL | _BOUND_CONTACT):
+                code = FaultCode.RESIDUAL if flags & _RESIDUAL else FaultCode.BOUND_CONTACT
                 self._enter_fallback(code, reference, y)
-            elif self._looks_good(res.prediction_error, rms):
-                # the last estimates and command the monitors had no doubt about
-                self.trusted = est.theta
-                self._u_good = self._u_prev_sent
-        elif state_before is State.FALLBACK:
-            good = self.residual.full and rms < 0.5 * self.cfg.residual_threshold_rad_s
+            else:
+                # trusted: the last estimates and command after a whole residual window
+                # without a prediction error over half the threshold
+                half = self._half_threshold
+                if abs(eps) > half:
+                    self._since_outlier = 0
+                else:
+                    self._since_outlier += 1
+                    if self._since_outlier >= self._window and rms < half:
+                        self.trusted = (a_hat, b_hat, d_hat)
+                        self._u_good = self._u_prev_sent
+        elif state_before is _FALLBACK:
+            good = residual.full and rms < self._half_threshold
             self._good = self._good + 1 if good and not pinned else 0
             if self._good > self._trust_limit and self.fire(Trigger.TRUST):
-                est.frozen = False
+                self.loop.estimator.frozen = False
         self.flags = flags
-
-    def _looks_good(self, eps: float, rms: float) -> bool:
-        """A whole residual window without a prediction error over half the threshold."""
-        if abs(eps) > 0.5 * self.cfg.residual_threshold_rad_s:
-            self._since_outlier = 0
-            return False
-        self._since_outlier += 1
-        return self._since_outlier >= self._window and rms < 0.5 * self.cfg.residual_threshold_rad_s
 
     def _enter_fallback(self, code: FaultCode, reference: float, y: float) -> None:
         """Freeze the estimator at the last trusted estimates (the samples that tripped the
         monitor may already have pulled it) and start the PI from the last good command."""
         if self.fire(Trigger.DISTRUST, code):
             est = self.loop.estimator
-            est.reset(self.trusted)
+            est.reset(DiscretePlant(*self.trusted))
             est.frozen = True
             self.pi.gains = self._gains()
             self.pi.bumpless(self._u_good, reference, y)

@@ -170,3 +170,23 @@ def test_loop_commands_are_always_finite_and_limited(
         assert abs(res.command - u_prev) <= step_limit * (1 + 1e-12)
         assert BOX.contains(res.a_hat, res.b_hat, res.d_hat)
         u_prev = res.command
+
+
+@settings(max_examples=100)
+@given(
+    ys=st.lists(st.floats(-50, 50) | st.just(math.nan), min_size=1, max_size=30),
+    delay=st.integers(0, 2),
+)
+def test_step_is_observe_then_command(ys: list[float], delay: int) -> None:
+    def make() -> AdaptiveLoop:
+        est = NormalizedGradient(0.55, 1.0, 0.01, BOX, DiscretePlant(0.8, 0.35, 0.0))
+        return AdaptiveLoop(LoopSettings(ReferenceModel(0.9, 0.1), 5.0, 0.05, delay, 0.5), est)
+
+    fused, split = make(), make()
+    for k, y in enumerate(ys):
+        r = math.sin(0.3 * k)
+        one = fused.step(y, r)
+        split.observe(y)
+        two = split.command(y, r)
+        assert [v for v in one if v == v] == [v for v in two if v == v]  # nan-free fields equal
+        assert [v != v for v in one] == [v != v for v in two]

@@ -56,3 +56,41 @@ def test_excitation_is_zero_for_a_constant_regressor_and_positive_for_a_rich_one
     trace = 50 * (25.0 + 1.0 + 1.0)
     assert abs(flat.smallest_eigenvalue()) < 1e-8 * trace  # rank 1: zero to rounding
     assert rich.smallest_eigenvalue() > 1.0
+
+
+@given(st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=60), st.integers(1, 12))
+def test_windowed_rms_is_the_rms_of_the_last_n(values: list[float], n: int) -> None:
+    w = WindowedRms(n)
+    for x in values:
+        rms = w.add(x)
+    last = np.array(values[-n:])
+    assert rms == pytest.approx(math.sqrt(np.mean(last**2)), rel=1e-9, abs=1e-9)
+    assert w.full == (len(values) >= n)
+
+
+@given(st.lists(st.booleans(), min_size=1, max_size=60), st.integers(1, 12))
+def test_windowed_share_is_the_share_of_the_last_n(flags: list[bool], n: int) -> None:
+    w = WindowedShare(n)
+    for f in flags:
+        share = w.add(f)
+    assert share == pytest.approx(sum(flags[-n:]) / len(flags[-n:]))
+
+
+@given(
+    st.lists(st.tuples(st.floats(-100, 100), st.floats(-10, 10)), min_size=1, max_size=120),
+    st.integers(1, 40),
+    st.integers(1, 7),
+)
+def test_excitation_matrix_covers_the_last_whole_blocks_and_the_partial_one(
+    psi: list[tuple[float, float]], n: int, block: int
+) -> None:
+    e = Excitation(n, block)
+    for y, u in psi:
+        e.add(y, u)
+    blocks = -(-n // block)
+    partial = len(psi) % block
+    window = psi[max(0, len(psi) - partial - blocks * block) :]
+    m = np.array([[y, u, 1.0] for y, u in window])
+    g = m.T @ m
+    expected = [g[0, 0], g[0, 1], g[0, 2], g[1, 1], g[1, 2], g[2, 2]]
+    assert e.matrix() == pytest.approx(expected, rel=1e-9, abs=1e-6)
