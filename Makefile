@@ -9,12 +9,25 @@ PIP    := $(BIN)/python -m pip --disable-pip-version-check -q
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-$(VENV)/.installed-demo: pyproject.toml | $(BIN)/python
+# The per-sample modules are compiled by mypyc at install (setup.py); a change to any
+# source rebuilds them, so a compiled module is never older than its source.
+# DRIVECTL_PURE_PYTHON=1 make ... installs without compiling (and removes old builds).
+SOURCES := setup.py pyproject.toml $(wildcard drivectl/*.py drivectl/*/*.py)
+DROP_NATIVE := find drivectl -name '*.so' -delete; rm -rf build
+# mypyc leaves the modules it did not need to rebuild as they were: mark them all as
+# built now, which tests/conftest.py checks against the sources
+MARK_NATIVE := find drivectl -name '*.so' -exec touch {} +
+
+$(VENV)/.installed-demo: $(SOURCES) | $(BIN)/python
+	@if [ "$$DRIVECTL_PURE_PYTHON" = 1 ]; then $(DROP_NATIVE); fi
 	$(PIP) install -e '.[plot]'
+	$(MARK_NATIVE)
 	touch $@
 
-$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+$(VENV)/.installed-test: $(SOURCES) | $(BIN)/python
+	@if [ "$$DRIVECTL_PURE_PYTHON" = 1 ]; then $(DROP_NATIVE); fi
 	$(PIP) install -e '.[test,plot]'
+	$(MARK_NATIVE)
 	touch $@
 
 demo: $(VENV)/.installed-demo
@@ -36,3 +49,4 @@ bench: $(VENV)/.installed-test
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache
+	$(DROP_NATIVE)

@@ -48,3 +48,22 @@ reference:
   setpoint_timeout: 0.1        # s (source: can): older than this a setpoint is stale ...
   stale_hold: 0.5              # s ... and is held this long ...
   stale_ramp: 20.0             # rad/s^2 ... then ramped to zero at this rate
+
+safety:                        # the supervisor's monitors (README, "The safety supervisor"); defaults
+  # feedback_timeout: 0.06     # s without valid feedback: zero torque, SAFE_STOP (default 3 periods)
+  invalid_frames: 5            # more rejected frames than this ...
+  invalid_window: 1.0          # s ... in this window: FAULT
+  max_speed: 100.0             # rad/s: a controlled stop beyond this ...
+  overspeed_margin: 0.2        # ... and FAULT beyond max_speed * (1 + margin)
+  residual_threshold: 0.5      # rad/s RMS prediction error over ...
+  residual_window: 0.5         # s: adaptation frozen, FALLBACK
+  bound_contact_time: 2.0      # s an estimate pinned at a bound: FALLBACK
+  saturation_share: 0.5        # saturated for more than this share of ...
+  saturation_window: 1.0       # s: adaptation frozen while it lasts
+  excitation_window: 1.0       # s of the excitation monitor's information matrix
+  stop_mode: ramp              # ramp (SS1-like) | torque_off (STO-like)
+  stop_decel: 20.0             # rad/s^2 of the stop ramp
+  standstill_speed: 0.2        # rad/s: the ramp has stopped the motor
+  stop_timeout: 5.0            # s: the ramp gives up and cuts torque
+  trust_time: 2.0              # s of good prediction before FALLBACK returns to ADAPTIVE
+  start_mode: adaptive         # adaptive | fallback (the PI on estimator.initial, commissioning)

@@ -27,6 +27,7 @@ SERVICE_KEYS = (
     "telemetry",
     "can_log",
     "log_interval",
+    "safety",
 )
 
 
@@ -156,10 +157,12 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
             if "log_interval" in root
             else defaults.log_interval_s
         ),
+        safety=parse_safety(root),
     )
 
 
 STOP_MODES = ("ramp", "torque_off")
+START_MODES = ("adaptive", "fallback")
 SAFETY_KEYS = (
     "feedback_timeout",
     "invalid_frames",
@@ -180,6 +183,7 @@ SAFETY_KEYS = (
     "fallback_ki",
     "fallback_time_constant",
     "trust_time",
+    "start_mode",
 )
 
 
@@ -206,6 +210,8 @@ class SafetyConfig:
     fallback_ki: float | None = None
     fallback_time_constant_s: float | None = None  # None: 2 x the reference model's
     trust_time_s: float = 2.0  # residual under half the threshold this long: back to ADAPTIVE
+    # fallback: start in FALLBACK, the estimator frozen at estimator.initial (commissioning)
+    start_mode: str = "adaptive"
 
 
 def parse_safety(root: Node) -> SafetyConfig:
@@ -244,4 +250,5 @@ def parse_safety(root: Node) -> SafetyConfig:
         fallback_ki=ki,
         fallback_time_constant_s=num("fallback_time_constant", d.fallback_time_constant_s, gt=0.0),
         trust_time_s=num("trust_time", d.trust_time_s, gt=0.0),  # type: ignore[arg-type]
+        start_mode=n["start_mode"].choice(START_MODES) if "start_mode" in n else d.start_mode,
     )

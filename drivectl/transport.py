@@ -47,6 +47,9 @@ class RxFrame(NamedTuple):
     is_error: bool = False
 
 
+_new_tuple = tuple.__new__
+
+
 def bus_state_from_error_frame(error_class: int, data: bytes) -> BusState | None:
     """The bus state an error frame reports, or None if it reports no change of state."""
     if error_class & CAN_ERR_BUSOFF:
@@ -198,7 +201,8 @@ class Transport:
             if new_state is not None:
                 self.state = new_state
             return RxFrame(msg.arbitration_id, data, msg.timestamp, True)
-        return RxFrame(msg.arbitration_id, data, msg.timestamp)
+        # without RxFrame's Python-level __new__ (twice a sample in the simulator)
+        return _new_tuple(RxFrame, (msg.arbitration_id, data, msg.timestamp, False))
 
     def _recv_virtual(self, timeout_s: float | None) -> can.Message | None:
         """BusABC.recv for the in-process virtual bus, with the id filter as a set lookup."""

@@ -10,6 +10,7 @@ import pytest
 
 from drivectl.cli import main
 from drivectl.config import load_drive_config, load_scenario
+from drivectl.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 DRIVE = (ROOT / "config/drive.yaml").read_text()
@@ -108,7 +109,8 @@ DRIVE_CASES = [
         "estimator:\n  kind",
         "estimator: 3\nx:\n  kind",
         "x: expected one of sample_time, reference_model, estimator, control, can, wire, "
-        "reference, enable, status_rate, telemetry, can_log, log_interval, got unknown key 'x'",
+        "reference, enable, status_rate, telemetry, can_log, log_interval, safety, "
+        "got unknown key 'x'",
     ),
     (
         "initial: {a: 0.80, b: 0.35, d: 0.0}",
@@ -289,3 +291,46 @@ def test_shipped_files_load() -> None:
     assert len(scenarios) >= 4
     for path in scenarios:
         load_scenario(path)
+
+
+def test_safety_start_mode(tmp_path: Path) -> None:
+    path = tmp_path / "drive.yaml"
+    path.write_text(DRIVE + "\nsafety:\n  start_mode: fallback\n")
+    assert load_drive_config(path).service.safety.start_mode == "fallback"
+    assert load_drive_config(ROOT / "config/drive.yaml").service.safety.start_mode == "adaptive"
+    path.write_text(DRIVE + "\nsafety:\n  start_mode: pi\n")
+    expected = r"safety\.start_mode: expected one of adaptive, fallback"
+    with pytest.raises(ConfigError, match=expected):
+        load_drive_config(path)
+
+
+def test_every_safety_key_reaches_the_config(tmp_path: Path) -> None:
+    path = tmp_path / "drive.yaml"
+    keys = {
+        "feedback_timeout": 0.07,
+        "invalid_frames": 7,
+        "invalid_window": 2.0,
+        "max_speed": 50.0,
+        "overspeed_margin": 0.3,
+        "residual_threshold": 0.4,
+        "residual_window": 0.6,
+        "bound_contact_time": 3.0,
+        "saturation_share": 0.6,
+        "saturation_window": 1.5,
+        "excitation_window": 2.5,
+        "stop_mode": "torque_off",
+        "stop_decel": 30.0,
+        "standstill_speed": 0.3,
+        "stop_timeout": 4.0,
+        "fallback_kp": 0.5,
+        "fallback_ki": 2.0,
+        "fallback_time_constant": 0.2,
+        "trust_time": 3.0,
+        "start_mode": "fallback",
+    }
+    path.write_text(DRIVE + "\nsafety:\n" + "".join(f"  {k}: {v}\n" for k, v in keys.items()))
+    got = load_drive_config(path).service.safety
+    default = load_drive_config(ROOT / "config/drive.yaml").service.safety
+    changed = [f for f in type(got).__dataclass_fields__ if getattr(got, f) != getattr(default, f)]
+    assert len(changed) == len(keys)  # every key moved its field off the default
+    assert got.stop_mode == "torque_off" and got.invalid_frames == 7 and got.fallback_kp == 0.5

@@ -1,11 +1,10 @@
 """The fallback PI, verified: stable and tracking on every shipped scenario, in FALLBACK from
-the start with the estimates frozen at wrong values (two sets, too weak and too strong)."""
+the start (``safety.start_mode: fallback``) with the estimates frozen at wrong values (two
+sets, too weak and too strong)."""
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,6 @@ from drivectl.config import load_drive_config, load_scenario
 from drivectl.core.reference import Constant
 from drivectl.core.supervisor import State
 from drivectl.core.zoh import DiscretePlant
-from drivectl.service.safety import FaultCode, Safety
 from drivectl.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,32 +24,19 @@ WRONG = {
 }
 
 
-@contextmanager
-def fallback_from_the_start(wrong: DiscretePlant) -> Iterator[None]:
-    original = Safety.start
-
-    def start(self: Safety) -> None:
-        original(self)
-        self.trusted = wrong
-        self._enter_fallback(FaultCode.RESIDUAL, 0.0, 0.0)
-
-    Safety.start = start  # type: ignore[method-assign]
-    try:
-        yield
-    finally:
-        Safety.start = original  # type: ignore[method-assign]
-
-
 @pytest.mark.parametrize("wrong", list(WRONG), ids=list(WRONG))
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
 def test_fallback_is_stable_and_tracks_with_wrong_frozen_estimates(path: Path, wrong: str) -> None:
     scenario = dataclasses.replace(load_scenario(path), faults=())
     config = "drive.yaml" if scenario.plant.input_delay_samples == 0 else "drive-delay1.yaml"
     drive = load_drive_config(ROOT / "config" / config)
-    safety = dataclasses.replace(drive.service.safety, trust_time_s=1e9)  # never back to ADAPTIVE
-    drive = dataclasses.replace(drive, service=dataclasses.replace(drive.service, safety=safety))
-    with fallback_from_the_start(WRONG[wrong]):
-        c = simulate(scenario, drive).columns
+    # start_mode fallback: the PI from the first sample, its gains from the (wrong) initial
+    # estimates, which stay frozen: trust_time so long that it never returns to ADAPTIVE
+    safety = dataclasses.replace(drive.service.safety, trust_time_s=1e9, start_mode="fallback")
+    estimator = dataclasses.replace(drive.estimator, initial=WRONG[wrong])
+    service = dataclasses.replace(drive.service, safety=safety)
+    drive = dataclasses.replace(drive, service=service, estimator=estimator)
+    c = simulate(scenario, drive).columns
     states = set(c["state"][np.isfinite(c["state"])].astype(int).tolist())
     assert states == {State.FALLBACK}
     assert np.ptp(c["a_hat"][1:]) == 0.0  # frozen

@@ -25,6 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from drivectl import build_kind  # noqa: E402
 from drivectl.build import make_loop  # noqa: E402
 from drivectl.config import load_drive_config, load_scenario  # noqa: E402
 from drivectl.sim import simulate  # noqa: E402
@@ -78,6 +79,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=200_000)
     args = parser.parse_args()
+    print(f"drivectl build              {build_kind()}")
     scenario = load_scenario(ROOT / "config/scenarios/lesson.yaml")
     drive = load_drive_config(ROOT / "config/drive.yaml")
     lesson = simulate(scenario, drive)

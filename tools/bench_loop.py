@@ -29,6 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from drivectl import build_kind  # noqa: E402
 from drivectl.build import make_profile  # noqa: E402
 from drivectl.config import load_drive_config, load_scenario  # noqa: E402
 from drivectl.core.supervisor import State  # noqa: E402
@@ -122,6 +123,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=100_000)
     args = parser.parse_args()
+    print(f"drivectl build              {build_kind()}")
     ns, states = per_sample(args.frames)
     print(f"daemon path per sample       {args.frames} frames (decode -> step -> encode)")
     print("  supervisor states: " + ", ".join(f"{n} {c}" for n, c in states.most_common()))

@@ -5,9 +5,6 @@ Published check value: "123456789" -> 0x4B.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import cast
-
 POLY = 0x1D
 
 
@@ -39,21 +36,28 @@ def _register(start: int, data: bytes | bytearray) -> int:
     return crc
 
 
-def payload_crc(prefix: bytes, length: int) -> Callable[[int], int]:
+class PayloadCrc:
     """``crc(raw)``: CRC-8/SAE-J1850 over ``prefix`` then bytes 1 .. length-1 of the frame
     given as a little-endian integer (byte 0, the CRC's own slot, is ignored).
 
     The CRC without its xor-out is affine in the message bits, so it is the CRC of
-    an all-zero payload xor one table lookup per byte position: generated once per
-    stream as a single expression, no loop on the per-sample path.
+    an all-zero payload xor one table lookup per byte position: no dependency from
+    byte to byte, and a loop that mypyc compiles to a few instructions a byte.
     """
-    constant = _register(_register(0xFF, prefix), bytes(length - 1)) ^ 0xFF
-    tables = []
-    for position in range(1, length):
-        after = bytes(length - 1 - position)
-        tables.append(tuple(_register(TABLE[v], after) for v in range(256)))
-    terms = [f"t{p}[(raw >> {8 * (p + 1)}) & 0xff]" for p in range(length - 1)]
-    source = "def crc(raw):\n    return " + " ^ ".join([repr(constant), *terms])
-    scope: dict[str, object] = {f"t{p}": t for p, t in enumerate(tables)}
-    exec(compile(source, "<payload crc>", "exec"), scope)
-    return cast("Callable[[int], int]", scope["crc"])
+
+    __slots__ = ("_constant", "_tables")
+
+    def __init__(self, prefix: bytes, length: int) -> None:
+        self._constant = _register(_register(0xFF, prefix), bytes(length - 1)) ^ 0xFF
+        self._tables = tuple(
+            tuple(_register(TABLE[v], bytes(length - 1 - position)) for v in range(256))
+            for position in range(1, length)
+        )
+
+    def __call__(self, raw: int) -> int:
+        crc = self._constant
+        shift = 8
+        for table in self._tables:
+            crc ^= table[(raw >> shift) & 0xFF]
+            shift += 8
+        return crc

@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 from enum import StrEnum
 from typing import Generic, TypeVar, cast
 
-from drivectl.codec.crc import payload_crc
+from drivectl.codec.crc import PayloadCrc
 from drivectl.codec.layout import MessageLayout
 from drivectl.errors import FrameError
 
@@ -64,7 +64,7 @@ class E2ESender:
         self.layout = layout
         self.can_id = can_id
         self._crc_i, self._counter_i = _check_layout(layout)
-        self._crc = payload_crc(_data_id(can_id), layout.length)
+        self._crc = PayloadCrc(_data_id(can_id), layout.length)
         self._write = layout.writer([*(fields or ()), "AliveCounter"])
         self.counter = 0
 
@@ -125,7 +125,7 @@ class E2EReceiver(Generic[T]):
         self.max_counter_delta = max_counter_delta
         _, counter_i = _check_layout(layout)
         self._counter_shift = layout.signals[counter_i].shift
-        self._crc = payload_crc(_data_id(can_id), layout.length)
+        self._crc = PayloadCrc(_data_id(can_id), layout.length)
         self._length = layout.length
         self._read = read or cast("Callable[[int], T | str]", layout.read_int)
         self.last_counter: int | None = None

@@ -163,6 +163,15 @@ class DrivectlProfile:
         self.encode_command: Callable[[float, bool], bytes] = self._cmd_tx.send
         self.decode_command: Callable[[int, bytes | bytearray], TorqueCommand | None]
         self.decode_command = self._cmd_rx.open
+        # the drive's: encode_feedback_values(*the fields of DriveFeedback)
+        self.encode_feedback_values: Callable[..., bytes] = self._fb_tx.send
+        status = layouts["ControllerStatus"]
+        self._status_write = status.writer(signals("ControllerStatus"))
+        self._status_length = status.length
+        self._estimate_ranges = tuple(
+            (status.signals[i].minimum, status.signals[i].maximum)
+            for i in self._maps["ControllerStatus"].indices[2:5]
+        )
         self._status_read = layouts["ControllerStatus"].reader(
             signals("ControllerStatus"), ControllerStatus
         )
@@ -211,14 +220,21 @@ class DrivectlProfile:
         return self._sp_rx.open(can_id, data)
 
     def encode_status(self, status: ControllerStatus) -> bytes:
-        m = self._maps["ControllerStatus"]
-        layout = m.layout
-        values = m.to_values(status)
-        # informational: clamp estimates into what the frame can carry
-        for i in m.indices[2:5]:
-            s = layout.signals[i]
-            values[i] = min(max(values[i], s.minimum), s.maximum)
-        return layout.pack(values)
+        state, code, a, b, d, adapting, frozen, saturated, fallback = status
+        # informational: the estimates clamped into what the frame can carry
+        (a_lo, a_hi), (b_lo, b_hi), (d_lo, d_hi) = self._estimate_ranges
+        raw = self._status_write(
+            state,
+            code,
+            min(max(a, a_lo), a_hi),
+            min(max(b, b_lo), b_hi),
+            min(max(d, d_lo), d_hi),
+            adapting,
+            frozen,
+            saturated,
+            fallback,
+        )
+        return raw.to_bytes(self._status_length, "little")
 
     def decode_status(self, data: bytes | bytearray) -> ControllerStatus:
         v = self._status_read(int.from_bytes(data, "little"))

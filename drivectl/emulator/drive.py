@@ -29,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from drivectl.codec import LATCH_MODES, DrivectlProfile, DriveFeedback
+from drivectl.codec import LATCH_MODES, DrivectlProfile
 from drivectl.codec.crc import crc8_sae_j1850
 from drivectl.config import FaultSpec, Scenario
 from drivectl.core.zoh import DiscretePlant, discretize
@@ -55,7 +55,7 @@ class Truth(NamedTuple):
     watchdog_tripped: bool
 
 
-_new_feedback = tuple.__new__  # DriveFeedback without its Python-level __new__ (per sample)
+_new_tuple = tuple.__new__  # a NamedTuple without its Python-level __new__ (per sample)
 
 
 class DriveEmulator:
@@ -136,19 +136,15 @@ class DriveEmulator:
             y, fault = faulty
         else:
             self._stuck = None
-        fb = _new_feedback(
-            DriveFeedback,
-            (
-                min(max(y, -20000.0), 20000.0),
-                self.enabled and not fault,
-                fault,
-                self.tripped,
-                False,  # torque_limited
-                self.input_delay_samples,
-                self._latch_index,
-            ),
+        data = self.profile.encode_feedback_values(  # the fields of DriveFeedback
+            min(max(y, -20000.0), 20000.0),
+            self.enabled and not fault,
+            fault,
+            self.tripped,
+            False,  # torque_limited
+            self.input_delay_samples,
+            self._latch_index,
         )
-        data = self.profile.encode_feedback(fb)
         if now:
             data = self._faulty_frame(now, data)
         self._last_frame = data
@@ -239,7 +235,9 @@ class DriveEmulator:
                 load.magnitude,
                 self.ts,
             ).d
-        self.truth.append(Truth(t, y, self.y_meas, applied, plant, self.enabled, self.tripped))
+        self.truth.append(
+            _new_tuple(Truth, (t, y, self.y_meas, applied, plant, self.enabled, self.tripped))
+        )
         self.y = y_next + self._sigma_p * self._normal()
         self.y_meas = self._measure(self.y)
         self._latch_for_next_sample()

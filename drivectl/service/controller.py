@@ -30,6 +30,7 @@ Outgoing = list[tuple[int, bytes]]
 STOPPED_STATES = (State.SAFE_STOP, State.FAULT)
 # enum members as module constants: a class attribute lookup costs ~0.2 us per sample here
 _INIT = State.INIT
+_FALLBACK = State.FALLBACK
 
 
 class Sample(NamedTuple):
@@ -47,7 +48,7 @@ class Sample(NamedTuple):
     excitation: float  # smallest eigenvalue of the windowed information matrix
 
 
-_new_sample = tuple.__new__  # Sample without its Python-level __new__ (per-sample path)
+_new_sample = tuple.__new__  # a NamedTuple without its Python-level __new__ (per sample)
 
 
 class Controller:
@@ -232,16 +233,20 @@ class Controller:
 
     def status(self, res: StepResult | None = None) -> ControllerStatus:
         est = self.loop.estimator
-        return ControllerStatus(
-            state=int(self.safety.state),
-            fault_code=int(self.safety.fault_code),
-            a_hat=est.a,
-            b_hat=est.b,
-            d_hat=est.d,
-            adapting=bool(res is not None and res.adapted),
-            frozen=est.frozen,
-            saturated=bool(res is not None and res.saturated),
-            fallback=self.safety.state is State.FALLBACK,
+        state = self.safety.supervisor.state
+        return _new_sample(  # ControllerStatus, without its Python-level __new__
+            ControllerStatus,
+            (
+                int(state),
+                int(self.safety.fault_code),
+                est.a,
+                est.b,
+                est.d,
+                bool(res is not None and res.adapted),
+                est.frozen,
+                bool(res is not None and res.saturated),
+                state is _FALLBACK,
+            ),
         )
 
     def stop_frame(self) -> tuple[int, bytes]:

@@ -17,6 +17,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+from drivectl import build_kind
 from drivectl.build import make_profile
 from drivectl.config import DriveConfig
 from drivectl.service.controller import Controller
@@ -78,7 +79,7 @@ class Daemon:
         p = self.profile
         log.info(
             "started: bus %s, node %d, feedback 0x%03X -> command 0x%03X, Ts %.4g s, "
-            "estimator %s, input_delay_samples %d",
+            "estimator %s, input_delay_samples %d, %s",
             transport.name,
             p.node_id,
             p.feedback_id,
@@ -86,6 +87,7 @@ class Daemon:
             ts,
             self.drive.estimator.kind,
             self.drive.control.input_delay_samples,
+            build_kind(),
         )
         gc.collect()
         gc.freeze()

@@ -179,8 +179,12 @@ class Safety:
     # -- the command of each state
 
     def start(self) -> None:
+        """The drive is enabled: ADAPTIVE, or FALLBACK with ``start_mode: fallback`` (the PI
+        on the initial estimates, frozen, until they prove good for ``trust_time``)."""
         if self.fire(Trigger.START):
             self.loop.estimator.frozen = False
+            if self.cfg.start_mode == "fallback":
+                self._enter_fallback(None, 0.0, 0.0)
 
     def shape_command(self, res: StepResult, reference: float, y: float) -> float:
         """The command to send for this sample, given the adaptive law's candidate."""
@@ -256,7 +260,7 @@ class Safety:
                 self.loop.estimator.frozen = False
         self.flags = flags
 
-    def _enter_fallback(self, code: FaultCode, reference: float, y: float) -> None:
+    def _enter_fallback(self, code: FaultCode | None, reference: float, y: float) -> None:
         """Freeze the estimator at the last trusted estimates (the samples that tripped the
         monitor may already have pulled it) and start the PI from the last good command."""
         if self.fire(Trigger.DISTRUST, code):

@@ -64,7 +64,9 @@ def test_windowed_rms_is_the_rms_of_the_last_n(values: list[float], n: int) -> N
     for x in values:
         rms = w.add(x)
     last = np.array(values[-n:])
-    assert rms == pytest.approx(math.sqrt(np.mean(last**2)), rel=1e-9, abs=1e-9)
+    # a running sum: exact to rounding of the largest square since the ring last wrapped
+    scale = max(x * x for x in values)
+    assert rms**2 == pytest.approx(np.mean(last**2), rel=1e-9, abs=1e-12 * scale)
     assert w.full == (len(values) >= n)
 
 

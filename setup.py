@@ -1,0 +1,51 @@
+"""Build drivectl, with its per-sample modules compiled by mypyc (the same source, as C).
+
+The modules below are the per-sample path (codec, core loop, supervisor, controller,
+emulator, simulator, transport). mypyc compiles them from their type hints into
+C extensions next to the sources; everything else stays interpreted, and every
+module works unchanged without compilation. ``DRIVECTL_PURE_PYTHON=1`` skips the
+compilation (no C compiler needed), for example on a controller without gcc and
+the Python headers. README, "Benchmarks", has both figures.
+"""
+
+from __future__ import annotations
+
+import os
+
+from setuptools import setup
+
+NATIVE_MODULES = [
+    "drivectl/codec/crc.py",
+    "drivectl/codec/e2e.py",
+    "drivectl/codec/profile.py",
+    "drivectl/core/estimators.py",
+    "drivectl/core/fallback.py",
+    "drivectl/core/law.py",
+    "drivectl/core/loop.py",
+    "drivectl/core/monitors.py",
+    "drivectl/core/reference.py",
+    "drivectl/core/reference_model.py",
+    "drivectl/core/zoh.py",
+    "drivectl/emulator/drive.py",
+    "drivectl/plant.py",
+    "drivectl/service/controller.py",
+    "drivectl/service/daemon.py",
+    "drivectl/service/latency.py",
+    "drivectl/service/reference_source.py",
+    "drivectl/service/safety.py",
+    "drivectl/service/telemetry.py",
+    "drivectl/sim.py",
+    "drivectl/transport.py",
+]
+
+
+def ext_modules() -> list[object]:
+    if os.environ.get("DRIVECTL_PURE_PYTHON", "") == "1":
+        return []
+    from mypyc.build import mypycify
+
+    # group_name: mypyc's shared runtime library goes inside the package
+    return list(mypycify(NATIVE_MODULES, opt_level="3", group_name="drivectl._native"))
+
+
+setup(ext_modules=ext_modules())
