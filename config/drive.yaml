@@ -66,3 +66,4 @@ safety:                        # the supervisor's monitors (README, "The safety 
   stop_timeout: 5.0            # s: the ramp gives up and cuts torque
   trust_time: 2.0              # s of good prediction before FALLBACK returns to ADAPTIVE
   start_mode: adaptive         # adaptive | fallback (the PI on estimator.initial, commissioning)
+  fallback_learning: true      # in FALLBACK a copy of the estimator learns; ADAPTIVE again on its own

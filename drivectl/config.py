@@ -99,6 +99,9 @@ class Scenario:
     reference: ReferenceProfile
     settle_time_s: float
     faults: tuple[FaultSpec, ...] = ()
+    # the estimate the controller starts from in this scenario (the sim's; None: the drive
+    # config's estimator.initial): a badly wrong start is a scenario of its own
+    initial_estimate: DiscretePlant | None = None
 
     @property
     def samples(self) -> int:
@@ -156,8 +159,7 @@ def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
     kind = node["kind"].choice(ESTIMATOR_KINDS)
     box = _bounds(node, sample_time_s)
     initial_node = node["initial"]
-    initial_node.keys(required=("a", "b", "d"))
-    initial = DiscretePlant(*(initial_node[k].number() for k in ("a", "b", "d")))
+    initial = _theta(initial_node)
     for key, value, lo, hi in zip(
         ("a", "b", "d"),
         initial,
@@ -180,6 +182,11 @@ def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
         initial=initial,
         bounds=box,
     )
+
+
+def _theta(node: Node) -> DiscretePlant:
+    node.keys(required=("a", "b", "d"))
+    return DiscretePlant(*(node[k].number() for k in ("a", "b", "d")))
 
 
 def _bounds(node: Node, sample_time_s: float) -> ParameterBox:
@@ -227,7 +234,7 @@ def load_scenario(path: str | Path) -> Scenario:
     root = read_yaml(path)
     root.keys(
         required=("name", "duration", "sample_time", "seed", "plant", "reference"),
-        optional=("metrics", "faults"),
+        optional=("metrics", "faults", "initial_estimate"),
     )
     duration_s = root["duration"].number(gt=0.0)
     sample_time_s = root["sample_time"].number(gt=0.0)
@@ -254,6 +261,7 @@ def load_scenario(path: str | Path) -> Scenario:
         reference=reference_profile(root["reference"], duration_s),
         settle_time_s=settle,
         faults=_faults(root["faults"]) if "faults" in root else (),
+        initial_estimate=_theta(root["initial_estimate"]) if "initial_estimate" in root else None,
     )
 
 

@@ -141,6 +141,11 @@ class Node:
             raise self.fail(expected)
         return v
 
+    def boolean(self) -> bool:
+        if not isinstance(self.value, bool):
+            raise self.fail("true or false")
+        return self.value
+
     def string(self) -> str:
         if not isinstance(self.value, str) or not self.value.strip():
             raise self.fail("a non-empty string")

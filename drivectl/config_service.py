@@ -184,6 +184,7 @@ SAFETY_KEYS = (
     "fallback_time_constant",
     "trust_time",
     "start_mode",
+    "fallback_learning",
 )
 
 
@@ -212,6 +213,9 @@ class SafetyConfig:
     trust_time_s: float = 2.0  # residual under half the threshold this long: back to ADAPTIVE
     # fallback: start in FALLBACK, the estimator frozen at estimator.initial (commissioning)
     start_mode: str = "adaptive"
+    # in FALLBACK a copy of the estimator learns from the fallback's data; once its
+    # predictions are good for trust_time, ADAPTIVE resumes with its estimates
+    fallback_learning: bool = True
 
 
 def parse_safety(root: Node) -> SafetyConfig:
@@ -251,4 +255,7 @@ def parse_safety(root: Node) -> SafetyConfig:
         fallback_time_constant_s=num("fallback_time_constant", d.fallback_time_constant_s, gt=0.0),
         trust_time_s=num("trust_time", d.trust_time_s, gt=0.0),  # type: ignore[arg-type]
         start_mode=n["start_mode"].choice(START_MODES) if "start_mode" in n else d.start_mode,
+        fallback_learning=(
+            n["fallback_learning"].boolean() if "fallback_learning" in n else d.fallback_learning
+        ),
     )

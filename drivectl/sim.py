@@ -9,6 +9,7 @@ answers with the command; the drive latches it and integrates to t_k+1.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -71,6 +72,23 @@ def check_compatible(scenario: Scenario, drive: DriveConfig) -> None:
             f"the scenario's sample_time {scenario.sample_time_s!r} ({scenario.source})",
             repr(drive.sample_time_s),
         )
+    if scenario.initial_estimate is not None:
+        box = drive.estimator.bounds
+        if not box.contains(*scenario.initial_estimate):
+            raise ConfigError(
+                scenario.source,
+                "initial_estimate",
+                f"a value inside the bounds of the estimator in {drive.source}",
+                repr(tuple(scenario.initial_estimate)),
+            )
+
+
+def with_scenario_estimate(scenario: Scenario, drive: DriveConfig) -> DriveConfig:
+    """The drive config with the scenario's ``initial_estimate``, if it has one."""
+    if scenario.initial_estimate is None:
+        return drive
+    estimator = dataclasses.replace(drive.estimator, initial=scenario.initial_estimate)
+    return dataclasses.replace(drive, estimator=estimator)
 
 
 def simulate(
@@ -81,6 +99,7 @@ def simulate(
     latch: str | None = None,
 ) -> SimResult:
     check_compatible(scenario, drive)
+    drive = with_scenario_estimate(scenario, drive)
     seed = scenario.seed if seed is None else seed
     n_samples = scenario.samples
     ts = scenario.sample_time_s
@@ -94,6 +113,9 @@ def simulate(
     emu_bus = Transport.virtual(channel, [emu_profile.command_id])
     tick = max(1, n_samples // 100)
     rows: list[int] = []  # the controller's row for each sample k, or -1 (no frame reached it)
+    # the supervisor's state and fault code after each sample k (frame or not: a feedback
+    # timeout changes them in tick(), between frames)
+    states: list[tuple[int, int]] = []
     n_rows = 0
     try:
         for k in range(n_samples + 1):
@@ -107,6 +129,7 @@ def simulate(
             for can_id, data in controller.tick(t):
                 ctl_bus.send(can_id, data)
             rows.append(len(controller.samples) - 1 if len(controller.samples) > n_rows else -1)
+            states.append((controller.safety.supervisor.state, controller.safety.fault_code))
             n_rows = len(controller.samples)
             while (frame := emu_bus.recv(0.0)) is not None:
                 emulator.on_frame(frame.can_id, frame.data, t)
@@ -120,7 +143,7 @@ def simulate(
         emu_bus.close()
     if progress is not None:
         progress(n_samples, n_samples)
-    columns = _columns(controller, emulator, rows, n_samples, ts)
+    columns = _columns(controller, emulator, rows, states, n_samples, ts)
     summary = summarize(scenario, columns, seed)
     final = controller.loop.estimator.theta
     summary["final_estimate"] = {"a": final.a, "b": final.b, "d": final.d}
@@ -132,9 +155,15 @@ def simulate(
 
 
 def _columns(
-    controller: Controller, emulator: DriveEmulator, rows: list[int], n_samples: int, ts: float
+    controller: Controller,
+    emulator: DriveEmulator,
+    rows: list[int],
+    states: list[tuple[int, int]],
+    n_samples: int,
+    ts: float,
 ) -> dict[str, np.ndarray]:
-    """One row per sample k; the controller's columns are NaN where no frame reached it."""
+    """One row per sample k; the controller's columns are NaN where no frame reached it,
+    but for ``state`` and ``fault_code``, which are the supervisor's after that sample."""
     samples = controller.samples
     nan_result = StepResult._make([math.nan] * len(StepResult._fields))
     per_k = [samples[i] if i >= 0 else None for i in rows]
@@ -167,8 +196,8 @@ def _columns(
         "prediction_error": result["prediction_error"],
         "saturated": result["saturated"],
         "adapted": result["adapted"],
-        "state": from_samples("state"),
-        "fault_code": from_samples("fault_code"),
+        "state": np.array([s for s, _ in states], dtype=float),
+        "fault_code": np.array([c for _, c in states], dtype=float),
         "monitors": from_samples("monitors"),
         "excitation": from_samples("excitation"),
         "law_command": result["command"],

@@ -134,7 +134,7 @@ SCENARIO_CASES = [
         "name: lesson",
         "nmae: lesson",
         "nmae: expected one of name, duration, sample_time, seed, plant, reference, metrics, "
-        "faults, got unknown key 'nmae' (did you mean 'name'?)",
+        "faults, initial_estimate, got unknown key 'nmae' (did you mean 'name'?)",
     ),
     (
         "{until: 8.0, constant: 6.0}",
@@ -327,6 +327,7 @@ def test_every_safety_key_reaches_the_config(tmp_path: Path) -> None:
         "fallback_time_constant": 0.2,
         "trust_time": 3.0,
         "start_mode": "fallback",
+        "fallback_learning": "false",
     }
     path.write_text(DRIVE + "\nsafety:\n" + "".join(f"  {k}: {v}\n" for k, v in keys.items()))
     got = load_drive_config(path).service.safety

@@ -97,12 +97,12 @@ def first_zero_torque_after(result: SimResult, t0: float) -> float | None:
 def test_fault_reaction(name: str) -> None:
     case = MATRIX[name]
     c = run(name).columns
-    states = c["state"][np.isfinite(c["state"])]
-    codes = c["fault_code"][np.isfinite(c["fault_code"])]
-    assert State(int(states[-1])) is case.state, name
-    assert FaultCode(int(codes[-1])) is case.code, name
+    # the state after every sample (between frames too: a feedback timeout acts in tick())
+    assert State(int(c["state"][-1])) is case.state, name
+    assert FaultCode(int(c["fault_code"][-1])) is case.code, name
     # the invariants: what was sent and what the drive applied is finite and within the limit
-    sent = c["control"][np.isfinite(c["state"])]
+    processed = np.isfinite(c["reference_model"])  # the samples whose frame reached it
+    sent = c["control"][processed]
     assert np.all(np.isfinite(sent)) and np.all(np.isfinite(c["applied_control"]))
     assert np.max(np.abs(sent)) <= DRIVE.control.torque_limit
     assert np.max(np.abs(c["applied_control"])) <= DRIVE.control.torque_limit + 1e-5

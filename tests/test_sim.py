@@ -92,7 +92,7 @@ def test_every_shipped_scenario_runs_with_a_bounded_command() -> None:
         scenario = load_scenario(path)
         drive = load_drive_config(DRIVE)
         c = simulate(scenario, drive).columns
-        sent = c["control"][np.isfinite(c["state"])]  # the samples whose frame arrived
+        sent = c["control"][np.isfinite(c["reference_model"])]  # the samples whose frame arrived
         assert len(sent) > 0.5 * len(c["control"])
         assert np.all(np.isfinite(sent))
         assert np.max(np.abs(sent)) <= drive.control.torque_limit

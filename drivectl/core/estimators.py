@@ -27,6 +27,10 @@ class Estimator(Protocol):
 
     def reset(self, theta: DiscretePlant) -> None: ...
 
+    def copy(self) -> Estimator:
+        """An independent estimator in the same state (settings, estimates, frozen)."""
+        ...
+
     @property
     def theta(self) -> DiscretePlant: ...
 
@@ -73,6 +77,13 @@ class NormalizedGradient:
 
     def reset(self, theta: DiscretePlant) -> None:
         self.a, self.b, self.d = self.box.project(*theta)
+
+    def copy(self) -> NormalizedGradient:
+        twin = NormalizedGradient(
+            self.gain, self.normalization, self.dead_zone, self.box, self.theta
+        )
+        twin.frozen = self.frozen
+        return twin
 
     def update(self, y: float, u: float, y_next: float) -> tuple[float, bool]:
         a = self.a

@@ -83,6 +83,8 @@ class AdaptiveLoop:
         "_y_prev",
         "estimator",
         "settings",
+        "shadow",
+        "shadow_eps",
     )
 
     def __init__(self, settings: LoopSettings, estimator: Estimator) -> None:
@@ -94,6 +96,10 @@ class AdaptiveLoop:
         self._limit = settings.torque_limit
         self._max_step = settings.max_command_step
         self._n = settings.input_delay_samples
+        # a second estimator fed the same regressions (the supervisor's background learner
+        # while the fallback controls), and its a-priori error of the last sample
+        self.shadow: Estimator | None = None
+        self.shadow_eps = math.nan
         self.reset()
 
     def reset(self) -> None:
@@ -126,8 +132,11 @@ class AdaptiveLoop:
         """Complete the previous sample's regression with the new measurement y[k]."""
         if self._has_regressor and y - y == 0.0:  # y finite
             self._eps, self._adapted = self.estimator.update(self._y_prev, self._sent[0], y)
+            if self.shadow is not None:
+                self.shadow_eps = self.shadow.update(self._y_prev, self._sent[0], y)[0]
         else:
             self._eps, self._adapted = math.nan, False
+            self.shadow_eps = math.nan
         return self._eps, self._adapted
 
     def command(
@@ -168,6 +177,9 @@ class AdaptiveLoop:
         """``observe(y)`` then ``command(...)`` (observe's body inline: the per-sample path)."""
         if self._has_regressor and y - y == 0.0:
             self._eps, self._adapted = self.estimator.update(self._y_prev, self._sent[0], y)
+            if self.shadow is not None:
+                self.shadow_eps = self.shadow.update(self._y_prev, self._sent[0], y)[0]
         else:
             self._eps, self._adapted = math.nan, False
+            self.shadow_eps = math.nan
         return self.command(y, reference, reference_ahead)

@@ -93,6 +93,8 @@ class Safety:
         self._window = samples(cfg.residual_window_s)
         self._half_threshold = 0.5 * cfg.residual_threshold_rad_s
         self._overspeed_rad_s = cfg.max_speed_rad_s * (1.0 + cfg.overspeed_margin)
+        self.shadow_residual = WindowedRms(self._window)  # the background learner's
+        self._shadow_good = 0
         self.events: list[str] = []
 
     # -- triggers
@@ -114,6 +116,8 @@ class Safety:
             self.fault_code = FaultCode.NONE
         if t.target is State.STOPPING and before is not State.STOPPING:
             self._stop_pending = True
+        if before is State.FALLBACK and t.target is not State.FALLBACK:
+            self.loop.shadow = None  # the background learner lives only in FALLBACK
         if t.target is not before:
             self.events.append(
                 f"supervisor: {before.name} -> {t.target.name} on {trigger.value} "
@@ -188,14 +192,17 @@ class Safety:
 
     def shape_command(self, res: StepResult, reference: float, y: float) -> float:
         """The command to send for this sample, given the adaptive law's candidate."""
+        before = self.supervisor.state
         self._monitor(res, reference, y)
         state = self.supervisor.state
         u_prev = self._u_prev_sent
         if state is _STOPPING and self._stop_pending:
             self._begin_stop(y)
-        if state is _ADAPTIVE:
+        if state is _ADAPTIVE and before is not _FALLBACK:
             u = res.command
-        elif state is _FALLBACK:
+        elif state is _FALLBACK or state is _ADAPTIVE:
+            # (back in ADAPTIVE this very sample: the law's candidate was computed with the
+            # estimates of before; the PI's command once more, the law's from the next)
             u = shape(self.pi.command(reference, y), u_prev, self._limit, self._max_step)
         elif state is _STOPPING:
             self._stop_ref = math.copysign(
@@ -254,15 +261,28 @@ class Safety:
                         self.trusted = (a_hat, b_hat, d_hat)
                         self._u_good = self._u_prev_sent
         elif state_before is _FALLBACK:
-            good = residual.full and rms < self._half_threshold
+            half = self._half_threshold
+            good = residual.full and rms < half
             self._good = self._good + 1 if good and not pinned else 0
-            if self._good > self._trust_limit and self.fire(Trigger.TRUST):
-                self.loop.estimator.frozen = False
+            shadow = self.loop.shadow
+            if shadow is not None:  # the background learner: its own residual window
+                learner = self.shadow_residual
+                s_rms = learner.add(self.loop.shadow_eps)
+                s_pinned = not (
+                    a_lo < shadow.a < a_hi and b_lo < shadow.b < b_hi and d_lo < shadow.d < d_hi
+                )
+                s_good = learner.full and s_rms < half and not s_pinned
+                self._shadow_good = self._shadow_good + 1 if s_good else 0
+            if self._good > self._trust_limit:
+                self._leave_fallback(None)  # the frozen estimates predict well again
+            elif shadow is not None and self._shadow_good > self._trust_limit:
+                self._leave_fallback(shadow.theta)  # the learner's do
         self.flags = flags
 
     def _enter_fallback(self, code: FaultCode | None, reference: float, y: float) -> None:
         """Freeze the estimator at the last trusted estimates (the samples that tripped the
-        monitor may already have pulled it) and start the PI from the last good command."""
+        monitor may already have pulled it) and start the PI from the last good command;
+        with ``fallback_learning`` a copy of it, unfrozen, learns in the background."""
         if self.fire(Trigger.DISTRUST, code):
             est = self.loop.estimator
             est.reset(DiscretePlant(*self.trusted))
@@ -270,6 +290,28 @@ class Safety:
             self.pi.gains = self._gains()
             self.pi.bumpless(self._u_good, reference, y)
             self._good = 0
+            if self.cfg.fallback_learning:
+                learner = est.copy()
+                learner.frozen = False
+                self.loop.shadow = learner
+                self.shadow_residual = WindowedRms(self._window)
+                self._shadow_good = 0
+
+    def _leave_fallback(self, theta: DiscretePlant | None) -> None:
+        """Back to ADAPTIVE: the frozen estimates (None) or the learner's, unfrozen."""
+        if self.fire(Trigger.TRUST):
+            est = self.loop.estimator
+            if theta is not None:
+                est.reset(theta)
+                # its predictions earned the trust: its residual window is the loop's now
+                self.residual = self.shadow_residual
+                self.shadow_residual = WindowedRms(self._window)
+                self.trusted = (theta.a, theta.b, theta.d)
+                self.events.append(
+                    f"supervisor: adaptive again with the estimates learnt in fallback "
+                    f"a {theta.a:.5g} b {theta.b:.5g} d {theta.d:.5g}"
+                )
+            est.frozen = False
 
     def _begin_stop(self, y: float) -> None:
         """The SS1-like ramp: from the present speed to zero at stop_decel, through the PI."""

@@ -8,6 +8,7 @@ import math
 import os
 import signal
 import subprocess
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -15,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from drivectl.codec import DrivectlProfile, compile_dbc
+from drivectl.codec import DrivectlProfile, Setpoint, compile_dbc
 from drivectl.config import load_drive_config, load_scenario
 from drivectl.sim import simulate
-from drivectl.transport import read_can_log
+from drivectl.transport import Transport, read_can_log
 
 from .conftest import ROOT, drivectl
 
@@ -176,3 +177,151 @@ def test_sigkill_of_the_daemon_lets_the_drive_watchdog_zero_the_torque(
     assert first_trip - last_torque <= 4
     assert all(t == 0.0 for t in torque[first_trip:])
     assert "watchdog tripped" in (tmp_path / "emulator.txt").read_text()
+
+
+@contextmanager
+def sniffing(channel: str, log: Path) -> Iterator[None]:
+    """candump -L on ``channel`` into ``log`` (a third process on the bus)."""
+    with log.open("w") as out:
+        candump = subprocess.Popen(["candump", "-L", channel], stdout=out, stderr=subprocess.STDOUT)
+    try:
+        yield
+        time.sleep(0.5)
+    finally:
+        candump.terminate()
+        candump.wait(10)
+
+
+def faulty_scenario(tmp_path: Path, faults: str) -> Path:
+    path = tmp_path / "scenario.yaml"
+    path.write_text((ROOT / SCENARIO).read_text() + f"faults:\n{faults}")
+    return path
+
+
+def run_with_fault(channel: str, tmp_path: Path, faults: str, duration: str) -> list[object]:
+    """The daemon against the delay-1 lesson with ``faults``; the frames candump saw."""
+    scenario = faulty_scenario(tmp_path, faults)
+    args = emulate(channel, tmp_path / "truth.csv", duration)
+    args[args.index(SCENARIO)] = str(scenario)
+    with (
+        sniffing(channel, tmp_path / "candump.log"),
+        process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon,
+    ):
+        wait_for(tmp_path / "daemon.txt", "started:")
+        with process(args, tmp_path / "emulator.txt") as emulator:
+            assert emulator.wait(float(duration) + 120) == 0
+        daemon.send_signal(signal.SIGTERM)
+        assert daemon.wait(30) == 0
+    return list(read_can_log(tmp_path / "candump.log"))
+
+
+def first_stop_after(frames: list, t0: float) -> float:  # type: ignore[type-arg]
+    """The time of the first zero-torque, enable-off command after ``t0``."""
+    drive = DrivectlProfile(LAYOUTS, 1)
+    for f in frames:
+        if f.can_id == 0x201 and f.timestamp_s > t0:
+            cmd = drive.decode_command(f.can_id, f.data)
+            if cmd is not None and cmd.torque_nm == 0.0 and not cmd.enable:
+                return float(f.timestamp_s)
+    pytest.fail(f"no zero-torque command after {t0}")
+
+
+# what the fault matrix bounds in simulated time (feedback timeout + one period), with
+# room for the VM's scheduling (TCG: software emulation) on top
+REACTION_S = 0.06 + 0.02
+SLACK_S = 0.10
+
+
+def test_feedback_loss_puts_zero_torque_on_the_bus_within_the_timeout(
+    vcan0: str, tmp_path: Path
+) -> None:
+    frames = run_with_fault(
+        vcan0, tmp_path, "  - {kind: stop_publishing, start: 5.0, duration: 30.0}\n", "8"
+    )
+    log = (tmp_path / "daemon.txt").read_text()
+    assert "ADAPTIVE -> SAFE_STOP on feedback_lost" in log
+    feedback = [f for f in frames if f.can_id == 0x181]
+    # the last frame before the gap: the publishing stops at 5 s for good
+    last = feedback[-1].timestamp_s
+    reaction = first_stop_after(frames, last) - last
+    print(f"feedback loss: zero torque, enable off {reaction * 1e3:.1f} ms after the last frame")
+    assert reaction <= REACTION_S + SLACK_S
+
+
+def test_a_bad_crc_flood_latches_fault_with_zero_torque(vcan0: str, tmp_path: Path) -> None:
+    frames = run_with_fault(
+        vcan0, tmp_path, "  - {kind: corrupt_crc, start: 5.0, duration: 0.5}\n", "8"
+    )
+    log = (tmp_path / "daemon.txt").read_text()
+    assert "-> FAULT on invalid_flood" in log
+    ctl = DrivectlProfile(LAYOUTS, 1)
+    bad = [
+        f for f in frames if f.can_id == 0x181 and ctl.decode_feedback(f.can_id, f.data) is None
+    ]
+    assert len(bad) >= 10  # about 25 corrupted frames in 0.5 s
+    stop = first_stop_after(frames, bad[0].timestamp_s)
+    reaction = stop - bad[0].timestamp_s
+    print(f"bad-CRC flood: zero torque, enable off {reaction * 1e3:.1f} ms after the first")
+    assert reaction <= REACTION_S + SLACK_S
+    # latched: after the flood the frames are good again, yet every command stays off
+    good_again = [f for f in frames if f.can_id == 0x181 and f.timestamp_s > bad[-1].timestamp_s]
+    assert len(good_again) > 50
+    later = commands([(f.can_id, f.data) for f in frames if f.timestamp_s >= stop])
+    assert later and all(c == (0.0, False) for c in later)
+
+
+def test_withdrawing_enable_ramps_to_standstill_then_torque_off(
+    vcan0: str, tmp_path: Path
+) -> None:
+    config = tmp_path / "drive.yaml"
+    text = (ROOT / CONFIG).read_text()
+    for old, new in (
+        ("enable: on_start ", "enable: on_setpoint "),
+        ("  source: profile ", "  source: can "),
+        ("dbc: drivectl.dbc ", f"dbc: {ROOT / 'config/drivectl.dbc'} "),
+    ):
+        assert old in text
+        text = text.replace(old, new)
+    config.write_text(text)
+    truth = tmp_path / "truth.csv"
+    host = DrivectlProfile(LAYOUTS, 1)
+    phase = {"enable": True, "run": True}
+
+    def send_setpoints() -> None:  # the host (a PLC): 6 rad/s at 50 Hz, enable as asked
+        with Transport.open({"interface": "socketcan", "channel": vcan0}, []) as bus:
+            while phase["run"]:
+                sp = Setpoint(6.0, phase["enable"], False)
+                bus.send(host.setpoint_id, host.encode_setpoint(sp))
+                time.sleep(0.02)
+
+    sender = threading.Thread(target=send_setpoints, daemon=True)
+    with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
+        wait_for(tmp_path / "daemon.txt", "started:")
+        sender.start()
+        with process(emulate(vcan0, truth, "12"), tmp_path / "emulator.txt") as emulator:
+            wait_for(tmp_path / "daemon.txt", "adaptive loop running")
+            time.sleep(4.0)  # up to 6 rad/s
+            phase["enable"] = False
+            wait_for(tmp_path / "daemon.txt", "STOPPING -> SAFE_STOP on stopped", 30.0)
+            assert emulator.wait(120) == 0
+        phase["run"] = False
+        sender.join(5)
+        daemon.send_signal(signal.SIGTERM)
+        assert daemon.wait(30) == 0
+    log = (tmp_path / "daemon.txt").read_text()
+    assert "ADAPTIVE -> STOPPING on stop" in log
+    rows = list(csv.DictReader(truth.open()))
+    t = [float(r["time_s"]) for r in rows]
+    y = [float(r["velocity"]) for r in rows]
+    torque = [float(r["applied_torque"]) for r in rows]
+    up = next(k for k in range(len(y)) if y[k] > 5.5)  # it reached the setpoint
+    down = next(k for k in range(up, len(y)) if y[k] < 0.5)  # and came down
+    start = max(k for k in range(up, down) if y[k] > 5.5)  # where the ramp began
+    # the ramp: from about 6 rad/s down at stop_decel (20 rad/s^2, 0.3 s) through the PI,
+    # the drive powered and controlled on the way (this motor coasts about as fast, so the
+    # PI only takes torque away): not a torque cut at once
+    print(f"stop ramp: 5.5 -> 0.5 rad/s in {t[down] - t[start]:.3f} s")
+    assert 0.15 <= t[down] - t[start] <= 1.5, (t[start], t[down])
+    assert sum(abs(u) > 0.01 for u in torque[start:down]) >= 5
+    # then torque off, and it stays off
+    assert all(abs(u) < 1e-9 for u in torque[down + 25 :])
