@@ -10,13 +10,22 @@ from drivectl.config_service import WireConfig
 from drivectl.core.estimators import Estimator, NormalizedGradient
 from drivectl.core.loop import AdaptiveLoop, LoopSettings
 from drivectl.core.reference_model import ReferenceModel
+from drivectl.core.rls import RecursiveLeastSquares, default_covariance
 from drivectl.errors import ConfigError, FrameError
 
 
-def make_estimator(cfg: EstimatorConfig) -> Estimator:
+def make_estimator(cfg: EstimatorConfig, sample_time_s: float) -> Estimator:
     if cfg.kind == "normalized_gradient":
         return NormalizedGradient(
             cfg.gain, cfg.normalization, cfg.dead_zone, cfg.bounds, cfg.initial
+        )
+    if cfg.kind == "rls":
+        return RecursiveLeastSquares(
+            1.0 - sample_time_s / cfg.memory_s,
+            cfg.dead_zone,
+            cfg.bounds,
+            cfg.initial,
+            default_covariance(cfg.bounds),
         )
     raise ValueError(f"unknown estimator kind {cfg.kind!r}")  # config validation prevents this
 
@@ -34,8 +43,10 @@ def loop_settings(drive: DriveConfig) -> LoopSettings:
     )
 
 
-def make_loop(drive: DriveConfig) -> AdaptiveLoop:
-    return AdaptiveLoop(loop_settings(drive), make_estimator(drive.estimator))
+def make_loop(drive: DriveConfig, estimator: Estimator | None = None) -> AdaptiveLoop:
+    if estimator is None:
+        estimator = make_estimator(drive.estimator, drive.sample_time_s)
+    return AdaptiveLoop(loop_settings(drive), estimator)
 
 
 def make_profile(wire: WireConfig, source: str) -> DrivectlProfile:

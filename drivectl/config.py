@@ -19,17 +19,18 @@ from drivectl.core.zoh import DiscretePlant, ParameterBox, box_from_physical_ran
 from drivectl.errors import ConfigError
 from drivectl.plant import MotorSegment
 
-ESTIMATOR_KINDS = ("normalized_gradient",)
+ESTIMATOR_KINDS = ("normalized_gradient", "rls")
 
 
 @dataclass(frozen=True, slots=True)
 class EstimatorConfig:
     kind: str
-    gain: float
-    normalization: float
+    gain: float  # normalized_gradient
+    normalization: float  # normalized_gradient
     dead_zone: float
     initial: DiscretePlant
     bounds: ParameterBox
+    memory_s: float = 10.0  # rls: forgetting = 1 - sample_time / memory
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,10 +154,14 @@ def load_drive_config(path: str | Path) -> DriveConfig:
 
 def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
     node.keys(
-        required=("kind", "gain", "normalization", "dead_zone", "initial"),
-        optional=("bounds", "physical_bounds"),
+        required=("kind", "dead_zone", "initial"),
+        optional=("gain", "normalization", "memory", "bounds", "physical_bounds"),
     )
     kind = node["kind"].choice(ESTIMATOR_KINDS)
+    if kind == "normalized_gradient":
+        for key in ("gain", "normalization"):
+            if key not in node:
+                raise node.fail(f"{key} (kind normalized_gradient needs it)", f"no {key}")
     box = _bounds(node, sample_time_s)
     initial_node = node["initial"]
     initial = _theta(initial_node)
@@ -176,11 +181,12 @@ def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
             )
     return EstimatorConfig(
         kind=kind,
-        gain=node["gain"].number(gt=0.0, lt=2.0),
-        normalization=node["normalization"].number(gt=0.0),
+        gain=node["gain"].number(gt=0.0, lt=2.0) if "gain" in node else 0.55,
+        normalization=node["normalization"].number(gt=0.0) if "normalization" in node else 1.0,
         dead_zone=node["dead_zone"].number(ge=0.0),
         initial=initial,
         bounds=box,
+        memory_s=node["memory"].number(gt=sample_time_s) if "memory" in node else 10.0,
     )
 
 

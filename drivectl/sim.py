@@ -19,6 +19,7 @@ import numpy as np
 
 from drivectl.build import make_profile
 from drivectl.config import DriveConfig, Scenario
+from drivectl.core.estimators import Estimator
 from drivectl.core.loop import StepResult
 from drivectl.emulator.drive import DriveEmulator
 from drivectl.errors import ConfigError
@@ -97,7 +98,9 @@ def simulate(
     seed: int | None = None,
     progress: Progress | None = None,
     latch: str | None = None,
+    estimator: Estimator | None = None,
 ) -> SimResult:
+    """``estimator``: instead of the drive config's (the oracle of tools/compare_estimators.py)."""
     check_compatible(scenario, drive)
     drive = with_scenario_estimate(scenario, drive)
     seed = scenario.seed if seed is None else seed
@@ -106,7 +109,7 @@ def simulate(
     ctl_profile = make_profile(drive.service.wire, drive.source)
     emu_profile = make_profile(drive.service.wire, drive.source)
     reference = ProfileReference(scenario.reference, ts, drive.control.input_delay_samples)
-    controller = Controller(drive, ctl_profile, reference)
+    controller = Controller(drive, ctl_profile, reference, estimator)
     emulator = DriveEmulator(scenario, emu_profile, latch=latch, start_enabled=True, seed=seed)
     channel = unique_virtual_channel()
     ctl_bus = Transport.virtual(channel, [ctl_profile.feedback_id, ctl_profile.setpoint_id])

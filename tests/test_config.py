@@ -29,8 +29,8 @@ DRIVE_CASES = [
     (
         "gain: 0.55 ",
         "gian: 0.55 ",
-        "estimator.gian: expected one of kind, gain, normalization, dead_zone, initial, bounds, "
-        "physical_bounds, got unknown key 'gian' (did you mean 'gain'?)",
+        "estimator.gian: expected one of kind, dead_zone, initial, gain, normalization, memory, "
+        "bounds, physical_bounds, got unknown key 'gian' (did you mean 'gain'?)",
     ),
     (
         "normalization: 1.0 ",
@@ -92,7 +92,7 @@ DRIVE_CASES = [
     (
         "kind: normalized_gradient",
         "kind: normalised_gradient",
-        "estimator.kind: expected one of normalized_gradient, got 'normalised_gradient' "
+        "estimator.kind: expected one of normalized_gradient, rls, got 'normalised_gradient' "
         "(did you mean 'normalized_gradient'?)",
     ),
     (
@@ -115,7 +115,7 @@ DRIVE_CASES = [
     (
         "initial: {a: 0.80, b: 0.35, d: 0.0}",
         "initial: {a: 0.80, b: 0.35, d: 0.0",
-        "line 11, column 9: expected valid YAML, got a syntax error: "
+        "line 12, column 9: expected valid YAML, got a syntax error: "
         "expected ',' or '}', but got ':'",
     ),
     (
@@ -335,3 +335,16 @@ def test_every_safety_key_reaches_the_config(tmp_path: Path) -> None:
     changed = [f for f in type(got).__dataclass_fields__ if getattr(got, f) != getattr(default, f)]
     assert len(changed) == len(keys)  # every key moved its field off the default
     assert got.stop_mode == "torque_off" and got.invalid_frames == 7 and got.fallback_kp == 0.5
+
+
+def test_rls_needs_no_gain_and_normalized_gradient_does(tmp_path: Path) -> None:
+    path = tmp_path / "drive.yaml"
+    rls = DRIVE.replace("kind: normalized_gradient ", "kind: rls ", 1)
+    rls = rls.replace("  gain: 0.55 ", "  # gain: 0.55 ", 1)
+    rls = rls.replace("memory: 10.0 ", "memory: 4.0 ")
+    path.write_text(rls)
+    est = load_drive_config(path).estimator
+    assert est.kind == "rls" and est.memory_s == 4.0
+    path.write_text(DRIVE.replace("  gain: 0.55 ", "  # gain: 0.55 ", 1))
+    with pytest.raises(ConfigError, match=r"gain \(kind normalized_gradient needs it\)"):
+        load_drive_config(path)

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import csv
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,10 @@ from drivectl.config import load_drive_config, load_scenario
 from drivectl.sim import COLUMNS, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+import compare_estimators as compare  # noqa: E402  (its drive config for each scenario)
+
 LESSON = str(ROOT / "config/scenarios/lesson.yaml")
 DRIVE = str(ROOT / "config/drive.yaml")
 
@@ -90,7 +95,7 @@ def test_sim_columns_obey_the_scenario_semantics() -> None:
 def test_every_shipped_scenario_runs_with_a_bounded_command() -> None:
     for path in sorted((ROOT / "config/scenarios").glob("*.yaml")):
         scenario = load_scenario(path)
-        drive = load_drive_config(DRIVE)
+        drive, _ = compare.drive_for(scenario, compare.true_plants(scenario))
         c = simulate(scenario, drive).columns
         sent = c["control"][np.isfinite(c["reference_model"])]  # the samples whose frame arrived
         assert len(sent) > 0.5 * len(c["control"])

@@ -13,6 +13,7 @@ simulator's rate is measured by tools/bench_loop.py.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import statistics
 import sys
@@ -89,10 +90,18 @@ def main() -> None:
 
     empty = time_steps(lambda y, r: None, ys, rs)
     core = time_steps(make_loop(drive).step, ys, rs)
+    rls_drive = dataclasses.replace(
+        drive, estimator=dataclasses.replace(drive.estimator, kind="rls")
+    )
+    rls = time_steps(make_loop(rls_drive).step, ys, rs)
     base = time_steps(NumpyLessonLoop().step, ys, rs)
     print(f"steps per measurement      {args.steps}")
     print(f"timer overhead             median {statistics.median(empty) / 1e3:.3f} us")
-    for name, ns in (("core step (NG)", core), ("numpy lesson baseline", base)):
+    for name, ns in (
+        ("core step (NG)", core),
+        ("core step (rls)", rls),
+        ("numpy lesson baseline", base),
+    ):
         print(
             f"{name:<26} median {statistics.median(ns) / 1e3:.3f} us   "
             f"p99 {percentile(ns, 0.99) / 1e3:.3f} us"

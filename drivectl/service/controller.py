@@ -21,6 +21,7 @@ from typing import NamedTuple
 from drivectl.build import make_loop
 from drivectl.codec import LATCH_MODES, ControllerStatus, DrivectlProfile, DriveFeedback
 from drivectl.config import DriveConfig
+from drivectl.core.estimators import Estimator
 from drivectl.core.loop import StepResult
 from drivectl.core.supervisor import State
 from drivectl.service.reference_source import ReferenceSource
@@ -74,12 +75,18 @@ class Controller:
     )
 
     def __init__(
-        self, drive: DriveConfig, profile: DrivectlProfile, reference: ReferenceSource
+        self,
+        drive: DriveConfig,
+        profile: DrivectlProfile,
+        reference: ReferenceSource,
+        estimator: Estimator | None = None,
     ) -> None:
+        """``estimator``: instead of the one ``drive.estimator`` describes (a tool's seam:
+        tools/compare_estimators.py runs the oracle through the same path)."""
         self.drive = drive
         self.profile = profile
         self.reference = reference
-        self.loop = make_loop(drive)
+        self.loop = make_loop(drive, estimator)
         self.safety = Safety(drive, self.loop)
         self.ts = drive.sample_time_s
         self._ahead = drive.control.input_delay_samples

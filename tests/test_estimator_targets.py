@@ -1,0 +1,54 @@
+"""Issue 6's targets, checked on the simulator (deterministic: seeded scenarios).
+
+The figures come from tools/compare_estimators.py (the README's table); each assertion
+here keeps a margin below its target.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+import compare_estimators as compare  # noqa: E402
+
+SCENARIOS = ROOT / "config/scenarios"
+
+
+@pytest.fixture(scope="module")
+def table() -> list[dict[str, object]]:
+    return [compare.compare(p) for p in sorted(SCENARIOS.glob("*.yaml"))]
+
+
+def row(table: list[dict[str, object]], name: str) -> dict[str, object]:
+    return next(r for r in table if r["scenario"] == name)
+
+
+def test_lesson_with_rls_within_0_020(table: list[dict[str, object]]) -> None:
+    assert float(row(table, "lesson")["rls"]) <= 0.8 * 0.020  # type: ignore[arg-type]
+
+
+def test_lesson_with_one_sample_of_delay_within_0_030(table: list[dict[str, object]]) -> None:
+    assert float(row(table, "lesson-delay1")["rls"]) <= 0.8 * 0.030  # type: ignore[arg-type]
+
+
+def test_library_medians(table: list[dict[str, object]]) -> None:
+    assert len(table) >= 12
+    to_ng = statistics.median(float(r["rls/ng"]) for r in table)  # type: ignore[arg-type]
+    to_oracle = statistics.median(float(r["rls/oracle"]) for r in table)  # type: ignore[arg-type]
+    assert to_ng <= 0.8 * 0.35
+    assert to_oracle <= 0.8 * 5.0
+
+
+def test_parameters_within_5_percent_where_the_reference_excites(
+    table: list[dict[str, object]],
+) -> None:
+    exciting = [r for r in table if r["pe"]]
+    assert len(exciting) >= 8
+    for r in exciting:
+        assert float(r["param_rls"]) < 0.05, r["scenario"]  # type: ignore[arg-type]

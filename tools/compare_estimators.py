@@ -1,0 +1,181 @@
+"""Compare the estimators on every scenario of the library: rls, normalized_gradient, oracle.
+
+    .venv/bin/python tools/compare_estimators.py [--markdown] [SCENARIO ...]
+
+Each scenario runs through the simulator (the daemon's path, the wire, the emulated
+drive) three times, with nothing but the estimator changed:
+
+- ``rls`` and ``normalized_gradient``: ``estimator.kind`` of the drive config;
+- ``oracle``: the same law with the true parameters of every sample (so an exact
+  predictor), the reference previewed as the loop previews it.
+
+The drive config is ``config/drive.yaml`` (``drive-delay1.yaml`` for a scenario with
+``input_delay_samples: 1``); for a scenario whose sample time differs, or whose motor
+lies outside that box, the sample time is the scenario's and the estimator's box is
+the one of wide physical ranges (``WIDE``) at that sample time.
+
+Columns: the RMS tracking error of each (velocity - reference model, after the
+scenario's settle time), rls / normalized_gradient, rls / oracle, the final parameter
+error of each estimator (||theta_hat - theta|| / ||theta||, at the end), and whether the
+reference is persistently exciting over the last third (the excitation monitor's
+smallest eigenvalue: its median there above ``PE_EIGENVALUE``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import statistics
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from drivectl.config import DriveConfig, Scenario, load_drive_config, load_scenario  # noqa: E402
+from drivectl.core.zoh import DiscretePlant, box_from_physical_ranges, discretize  # noqa: E402
+from drivectl.plant import PlantSchedule  # noqa: E402
+from drivectl.sim import SimResult, simulate  # noqa: E402
+
+# inertia kg m^2, viscous friction N m s/rad, torque constant N m per unit, load N m
+WIDE = ((0.001, 0.5), (0.0002, 1.0), (0.05, 2.0), (-1.0, 1.0))
+MID = (0.02, 0.08, 0.5, 0.0)  # the initial estimate's motor where the box is WIDE
+PE_EIGENVALUE = 0.05  # (rad/s)^2 and the like: one second of the window's information
+
+
+class Oracle:
+    """Not an estimator: the true (a, b, d) of each sample, for the law to use."""
+
+    def __init__(self, plants: list[DiscretePlant]) -> None:
+        self._plants = plants
+        self._k = 0
+        self.a, self.b, self.d = plants[0]
+        self.frozen = False
+
+    @property
+    def theta(self) -> DiscretePlant:
+        return DiscretePlant(self.a, self.b, self.d)
+
+    def update(self, y: float, u: float, y_next: float) -> tuple[float, bool]:
+        eps = y_next - (self.a * y + self.b * u + self.d)
+        self._k += 1  # the regression of sample k-1 completes at sample k
+        self.a, self.b, self.d = self._plants[min(self._k, len(self._plants) - 1)]
+        return eps, False
+
+    def reset(self, theta: DiscretePlant) -> None:
+        """The supervisor's rollback changes nothing: the truth stays the truth."""
+
+    def copy(self) -> Oracle:
+        twin = Oracle(self._plants)
+        twin._k = self._k
+        twin.a, twin.b, twin.d = self.a, self.b, self.d
+        return twin
+
+
+def true_plants(scenario: Scenario) -> list[DiscretePlant]:
+    ts = scenario.sample_time_s
+    schedule = PlantSchedule(scenario.plant.segments, ts)
+    plants = []
+    for k in range(scenario.samples + 1):
+        t = k * ts
+        plant = schedule.at(t)
+        for f in scenario.faults:  # a load step changes d while it lasts
+            if f.kind == "load_step" and f.active(t, ts):
+                seg = scenario.plant.segments[schedule.index_at(t)]
+                extra = discretize(
+                    seg.inertia_kg_m2,
+                    seg.viscous_friction_nm_s,
+                    seg.torque_constant_nm,
+                    f.magnitude,
+                    ts,
+                ).d
+                plant = DiscretePlant(plant.a, plant.b, plant.d + extra)
+        plants.append(plant)
+    return plants
+
+
+def drive_for(scenario: Scenario, plants: list[DiscretePlant]) -> tuple[DriveConfig, str]:
+    name = "drive.yaml" if scenario.plant.input_delay_samples == 0 else "drive-delay1.yaml"
+    drive = load_drive_config(ROOT / "config" / name)
+    box = drive.estimator.bounds
+    same_ts = math.isclose(drive.sample_time_s, scenario.sample_time_s, rel_tol=1e-9)
+    if same_ts and all(box.contains(*p) for p in plants):
+        return drive, name
+    ts = scenario.sample_time_s
+    wide = box_from_physical_ranges(*WIDE, ts)
+    initial = wide.project(*discretize(*MID, ts))
+    estimator = dataclasses.replace(drive.estimator, bounds=wide, initial=DiscretePlant(*initial))
+    return dataclasses.replace(drive, sample_time_s=ts, estimator=estimator), f"{name}, WIDE box"
+
+
+def with_kind(drive: DriveConfig, kind: str) -> DriveConfig:
+    return dataclasses.replace(drive, estimator=dataclasses.replace(drive.estimator, kind=kind))
+
+
+def parameter_error(result: SimResult) -> float:
+    est = result.summary["final_estimate"]
+    true = result.summary["final_true"]
+    diff = math.sqrt(sum((est[k] - true[k]) ** 2 for k in "abd"))
+    return diff / math.sqrt(sum(true[k] ** 2 for k in "abd"))
+
+
+def persistently_exciting(result: SimResult) -> bool:
+    excitation = result.columns["excitation"]
+    last = excitation[2 * len(excitation) // 3 :]
+    last = last[np.isfinite(last)]
+    return bool(last.size) and float(np.median(last)) > PE_EIGENVALUE
+
+
+def compare(path: Path) -> dict[str, object]:
+    scenario = load_scenario(path)
+    plants = true_plants(scenario)
+    drive, used = drive_for(scenario, plants)
+    rls = simulate(scenario, with_kind(drive, "rls"))
+    ng = simulate(scenario, with_kind(drive, "normalized_gradient"))
+    oracle = simulate(scenario, drive, estimator=Oracle(plants))
+    e = {k: r.summary["rms_tracking_error"] for k, r in (("rls", rls), ("ng", ng), ("or", oracle))}
+    return {
+        "scenario": scenario.name,
+        "config": used,
+        "rls": e["rls"],
+        "ng": e["ng"],
+        "oracle": e["or"],
+        "rls/ng": e["rls"] / e["ng"],
+        "rls/oracle": e["rls"] / e["or"],
+        "param_rls": parameter_error(rls),
+        "param_ng": parameter_error(ng),
+        "pe": persistently_exciting(rls),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenarios", nargs="*", help="default: config/scenarios/*.yaml")
+    args = parser.parse_args()
+    paths = [Path(p) for p in args.scenarios] or sorted((ROOT / "config/scenarios").glob("*.yaml"))
+    rows = [compare(p) for p in paths]
+    print(
+        "| scenario | RMS rls | RMS normalized_gradient | RMS oracle | rls / ng | rls / oracle "
+        "| param. error rls | param. error ng | PE last third | config |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for r in rows:
+        print(
+            f"| {r['scenario']} | {r['rls']:.4f} | {r['ng']:.4f} | {r['oracle']:.4f} "
+            f"| {r['rls/ng']:.3f} | {r['rls/oracle']:.2f} | {r['param_rls']:.1%} "
+            f"| {r['param_ng']:.1%} | {'yes' if r['pe'] else 'no'} | {r['config']} |"
+        )
+    to_ng = [float(r["rls/ng"]) for r in rows]  # type: ignore[arg-type]
+    to_oracle = [float(r["rls/oracle"]) for r in rows]  # type: ignore[arg-type]
+    print(
+        f"\nrls / normalized_gradient: median {statistics.median(to_ng):.3f}, worst "
+        f"{max(to_ng):.3f}; rls / oracle: median {statistics.median(to_oracle):.2f}, worst "
+        f"{max(to_oracle):.2f}; scenarios {len(rows)}"
+    )
+
+
+if __name__ == "__main__":
+    main()
