@@ -25,6 +25,7 @@ NATIVE_MODULES = [
     "drivectl/core/monitors.py",
     "drivectl/core/reference.py",
     "drivectl/core/reference_model.py",
+    "drivectl/core/rls.py",
     "drivectl/core/zoh.py",
     "drivectl/emulator/drive.py",
     "drivectl/plant.py",
