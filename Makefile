@@ -46,6 +46,7 @@ test: lint system-deps
 bench: $(VENV)/.installed-test
 	$(BIN)/python tools/bench_core.py
 	$(BIN)/python tools/bench_loop.py
+	$(BIN)/python tools/compare_estimators.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -257,7 +257,9 @@ class Safety:
                     self._since_outlier = 0
                 else:
                     self._since_outlier += 1
-                    if self._since_outlier >= self._window and rms < half:
+                    if self._since_outlier >= self._window and rms < half and not pinned:
+                        # (estimates on a face of the box are no model to fall back on,
+                        # however well they predict at one operating point)
                         self.trusted = (a_hat, b_hat, d_hat)
                         self._u_good = self._u_prev_sent
         elif state_before is _FALLBACK:

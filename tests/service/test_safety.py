@@ -69,3 +69,24 @@ def test_learning_in_fallback_changes_nothing_when_the_model_was_right() -> None
     service = dataclasses.replace(drive.service, safety=safety)
     without = simulate(scenario, dataclasses.replace(drive, service=service)).columns
     assert changes(with_learning["state"]) == changes(without["state"])
+
+
+def test_estimates_pinned_at_the_box_never_become_the_trusted_model() -> None:
+    from drivectl.build import make_loop
+    from drivectl.core.loop import StepResult
+    from drivectl.service.safety import Safety
+
+    drive = load_drive_config(ROOT / "config/drive.yaml")
+    box = drive.estimator.bounds
+
+    def run(a_hat: float) -> tuple[float, float, float]:
+        loop = make_loop(drive)
+        safety = Safety(drive, loop)
+        safety.start()
+        res = StepResult(0.5, 0.5, 0.5, 0.001, True, False, a_hat, 0.4, 0.0, 0.0)
+        for _ in range(200):  # predicting perfectly, for longer than a residual window
+            safety.shape_command(res, 1.0, 1.0)
+        return safety.trusted
+
+    assert run(0.9) == (0.9, 0.4, 0.0)
+    assert run(box.a_max) == tuple(drive.estimator.initial)  # pinned: not trusted
