@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 PIP    := $(BIN)/python -m pip --disable-pip-version-check -q
 
-.PHONY: demo test lint bench clean system-deps
+.PHONY: demo test test-pure lint bench clean system-deps
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -40,8 +40,21 @@ lint: $(VENV)/.installed-test
 system-deps:
 	@sh tools/install-system-deps.sh
 
+# The same source uncompiled: the host tests on a copy of the tree without the C
+# extensions (the VM suites run once, on the compiled build, in `test`).
+PURE_TREE := .cache/pure-tree
+
 test: lint system-deps
 	$(BIN)/pytest
+	$(MAKE) --no-print-directory test-pure
+
+test-pure: $(VENV)/.installed-test
+	rm -rf $(PURE_TREE) && mkdir -p $(PURE_TREE)
+	git ls-files -z | xargs -0 cp --parents -t $(PURE_TREE)
+	cd $(PURE_TREE) && PYTHONPATH=. $(abspath $(BIN))/python -c \
+		"import drivectl; k = drivectl.build_kind(); print(k); assert k == 'pure Python', k"
+	cd $(PURE_TREE) && PYTHONPATH=. $(abspath $(BIN))/python -m pytest -q -p no:cacheprovider \
+		--ignore=tests/e2e tests
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python tools/bench_core.py
