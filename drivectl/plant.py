@@ -27,6 +27,16 @@ class MotorSegment:
     torque_constant_nm: float
     load_torque_nm: float
 
+    def load_offset(self, extra_load_nm: float, sample_time_s: float) -> float:
+        """The change of d that an extra load torque makes on this motor (a load step)."""
+        return discretize(
+            self.inertia_kg_m2,
+            self.viscous_friction_nm_s,
+            self.torque_constant_nm,
+            extra_load_nm,
+            sample_time_s,
+        ).d
+
 
 def quantize(x: float, quantum: float) -> float:
     if quantum <= 0.0:

@@ -85,13 +85,7 @@ def true_plants(scenario: Scenario) -> list[DiscretePlant]:
         for f in scenario.faults:  # a load step changes d while it lasts
             if f.kind == "load_step" and f.active(t, ts):
                 seg = scenario.plant.segments[schedule.index_at(t)]
-                extra = discretize(
-                    seg.inertia_kg_m2,
-                    seg.viscous_friction_nm_s,
-                    seg.torque_constant_nm,
-                    f.magnitude,
-                    ts,
-                ).d
+                extra = seg.load_offset(f.magnitude, ts)
                 plant = DiscretePlant(plant.a, plant.b, plant.d + extra)
         plants.append(plant)
     return plants

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable
-from typing import Any, NamedTuple, TypeVar
+from typing import NamedTuple, TypeVar
 
 import cantools
 
@@ -19,6 +19,7 @@ from drivectl.codec.layout import MessageLayout, compile_message
 from drivectl.errors import FrameError
 
 DBC_NODE = 1
+ESTIMATES = ("a_hat", "b_hat", "d_hat")  # ControllerStatus fields clamped into their signals
 T = TypeVar("T")
 LATCH_MODES = ("lockstep", "next_sample", "on_receipt", "unknown")
 
@@ -87,23 +88,6 @@ FIELDS: dict[str, dict[str, str]] = {
 }
 
 
-class _Map:
-    """Field order of a typed message inside its layout's signal list."""
-
-    __slots__ = ("indices", "layout", "width")
-
-    def __init__(self, layout: MessageLayout, fields: dict[str, str]) -> None:
-        self.layout = layout
-        self.indices = tuple(layout.index(sig) for sig in fields.values())
-        self.width = len(layout.signals)
-
-    def to_values(self, msg: tuple[Any, ...]) -> list[float]:
-        values: list[float] = [0.0] * self.width
-        for i, v in zip(self.indices, msg, strict=True):
-            values[i] = v
-        return values
-
-
 def compile_dbc(dbc_text: str) -> dict[str, MessageLayout]:
     try:
         db = cantools.database.load_string(dbc_text, database_format="dbc")
@@ -139,7 +123,6 @@ class DrivectlProfile:
         self.command_id = self.ids["TorqueCommand"]
         self.status_id = self.ids["ControllerStatus"]
         self.setpoint_id = self.ids["Setpoint"]
-        self._maps = {name: _Map(layouts[name], FIELDS[name]) for name in FIELDS}
 
         def signals(name: str) -> list[str]:
             return list(FIELDS[name].values())
@@ -168,10 +151,8 @@ class DrivectlProfile:
         status = layouts["ControllerStatus"]
         self._status_write = status.writer(signals("ControllerStatus"))
         self._status_length = status.length
-        self._estimate_ranges = tuple(
-            (status.signals[i].minimum, status.signals[i].maximum)
-            for i in self._maps["ControllerStatus"].indices[2:5]
-        )
+        estimates = (status.signals[status.index(FIELDS["ControllerStatus"][f])] for f in ESTIMATES)
+        self._estimate_ranges = tuple((s.minimum, s.maximum) for s in estimates)
         self._status_read = layouts["ControllerStatus"].reader(
             signals("ControllerStatus"), ControllerStatus
         )

@@ -174,12 +174,5 @@ class AdaptiveLoop:
         )
 
     def step(self, y: float, reference: float, reference_ahead: float | None = None) -> StepResult:
-        """``observe(y)`` then ``command(...)`` (observe's body inline: the per-sample path)."""
-        if self._has_regressor and y - y == 0.0:
-            self._eps, self._adapted = self.estimator.update(self._y_prev, self._sent[0], y)
-            if self.shadow is not None:
-                self.shadow_eps = self.shadow.update(self._y_prev, self._sent[0], y)[0]
-        else:
-            self._eps, self._adapted = math.nan, False
-            self.shadow_eps = math.nan
+        self.observe(y)
         return self.command(y, reference, reference_ahead)

@@ -191,16 +191,14 @@ def _block_sums(ys: list[float], us: list[float]) -> tuple[float, ...]:
 
 
 class BoundContact:
-    """Is any estimate pinned at a face of the box (within ``tolerance``)?
+    """Is any estimate pinned at a face of the box (within ``tolerance``)?  An estimate is
+    pinned unless strictly between its two faces moved inwards by the tolerance."""
 
-    ``faces``: (a_min, a_max, b_min, b_max, d_min, d_max) moved inwards by the
-    tolerance; an estimate is pinned unless strictly between its two."""
-
-    __slots__ = ("box", "faces")
+    __slots__ = ("_faces", "box")
 
     def __init__(self, box: ParameterBox, tolerance: float = 1e-9) -> None:
         self.box = box
-        self.faces = (
+        self._faces = (
             box.a_min + tolerance,
             box.a_max - tolerance,
             box.b_min + tolerance,
@@ -210,5 +208,5 @@ class BoundContact:
         )
 
     def pinned(self, a: float, b: float, d: float) -> bool:
-        a_lo, a_hi, b_lo, b_hi, d_lo, d_hi = self.faces
+        a_lo, a_hi, b_lo, b_hi, d_lo, d_hi = self._faces
         return not (a_lo < a < a_hi and b_lo < b < b_hi and d_lo < d < d_hi)

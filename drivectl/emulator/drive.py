@@ -227,14 +227,7 @@ class DriveEmulator:
             y_next = plant.a * y + plant.b * applied + plant.d
         load = self._active("load_step")
         if load is not None:
-            seg = self._segment_at(t)
-            y_next += discretize(
-                seg.inertia_kg_m2,
-                seg.viscous_friction_nm_s,
-                seg.torque_constant_nm,
-                load.magnitude,
-                self.ts,
-            ).d
+            y_next += self._segment_at(t).load_offset(load.magnitude, self.ts)
         self.truth.append(
             _new_tuple(Truth, (t, y, self.y_meas, applied, plant, self.enabled, self.tripped))
         )

@@ -160,14 +160,14 @@ class Controller:
         k = self.k
         r, r_ahead = self.reference.at(k, now_s)
         y = fb.velocity_rad_s
-        if supervisor.state in STOPPED_STATES:
-            # torque off: learn nothing from coasting data that may be what tripped it
+        stopped = supervisor.state in STOPPED_STATES
+        if stopped:  # torque off: learn nothing from coasting data that may be what tripped it
             self.loop.estimator.frozen = True
-            res = self.loop.step(y, r, r_ahead)
+        res = self.loop.step(y, r, r_ahead)
+        if stopped:
             self.loop.override(0.0)
             u = 0.0
         else:
-            res = self.loop.step(y, r, r_ahead)
             u = safety.shape_command(res, r, y)
         state = supervisor.state
         enable = state not in STOPPED_STATES

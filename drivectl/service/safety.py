@@ -231,8 +231,7 @@ class Safety:
         self.min_eigenvalue = self.excitation.add(y, applied)
         if residual.full and rms > cfg.residual_threshold_rad_s:
             flags = _RESIDUAL
-        a_lo, a_hi, b_lo, b_hi, d_lo, d_hi = self.bound.faces  # BoundContact.pinned, inline
-        pinned = not (a_lo < a_hat < a_hi and b_lo < b_hat < b_hi and d_lo < d_hat < d_hi)
+        pinned = self.bound.pinned(a_hat, b_hat, d_hat)
         if pinned:
             self._pinned += 1
             if self._pinned > self._bound_limit:
@@ -270,9 +269,7 @@ class Safety:
             if shadow is not None:  # the background learner: its own residual window
                 learner = self.shadow_residual
                 s_rms = learner.add(self.loop.shadow_eps)
-                s_pinned = not (
-                    a_lo < shadow.a < a_hi and b_lo < shadow.b < b_hi and d_lo < shadow.d < d_hi
-                )
+                s_pinned = self.bound.pinned(shadow.a, shadow.b, shadow.d)
                 s_good = learner.full and s_rms < half and not s_pinned
                 self._shadow_good = self._shadow_good + 1 if s_good else 0
             if self._good > self._trust_limit:

@@ -96,3 +96,13 @@ def test_excitation_matrix_covers_the_last_whole_blocks_and_the_partial_one(
     g = m.T @ m
     expected = [g[0, 0], g[0, 1], g[0, 2], g[1, 1], g[1, 2], g[2, 2]]
     assert e.matrix() == pytest.approx(expected, rel=1e-9, abs=1e-6)
+
+
+def test_bound_contact_is_a_face_within_the_tolerance() -> None:
+    from drivectl.core.monitors import BoundContact
+    from drivectl.core.zoh import ParameterBox
+
+    contact = BoundContact(ParameterBox(0.0, 1.0, 0.05, 1.5, -1.5, 1.5), tolerance=1e-6)
+    assert not contact.pinned(0.5, 0.4, 0.0)
+    assert contact.pinned(1.0, 0.4, 0.0) and contact.pinned(0.5, 0.05 + 5e-7, 0.0)
+    assert contact.pinned(0.5, 0.4, -1.5) and not contact.pinned(0.5, 0.4, -1.5 + 2e-6)
