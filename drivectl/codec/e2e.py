@@ -76,10 +76,7 @@ class E2ESender:
 
     def send(self, *values: float) -> bytes:
         """Pack the values of ``fields`` (others 0); FrameError if out of range."""
-        counter = self.counter
-        raw = self._write(*values, counter)
-        self.counter = (counter + 1) & 0xF  # COUNTER_MODULO 16
-        return (raw | self._crc(raw)).to_bytes(self.layout.length, "little")
+        return self._finish(self._write(*values, self.counter))
 
     def _finish(self, raw: int) -> bytes:
         self.counter = (self.counter + 1) % COUNTER_MODULO
