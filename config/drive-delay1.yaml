@@ -4,11 +4,12 @@
 sample_time: 0.02              # s; must equal the drive's feedback period
 reference_model: {time_constant: 0.20}   # s; a_m = exp(-Ts/tau_m), b_m = 1 - a_m
 estimator:
-  kind: normalized_gradient    # normalized_gradient | rls (recursive least squares)
-  gain: 0.55                   # gamma, 0 < gamma < 2
-  normalization: 1.0           # delta > 0
-  memory: 10.0                 # s, rls only: the forgetting factor's memory
-  dead_zone: 0.015             # rad/s; no adaptation while |prediction error| <= this
+  kind: rls                    # rls (recursive least squares) | normalized_gradient (the lesson's law)
+  memory: 10.0                 # s, rls: the forgetting factor's memory
+  dead_zone: 0.015             # rad/s; rls: the noise level's prior (then learnt online);
+                               # normalized_gradient: no adaptation while |prediction error| <= this
+  gain: 0.55                   # normalized_gradient only: gamma, 0 < gamma < 2
+  normalization: 1.0           # normalized_gradient only: delta > 0
   initial: {a: 0.80, b: 0.35, d: 0.0}
   bounds: {a: [0.0, 0.9995], b: [0.05, 1.50], d: [-1.50, 1.50]}
   # Instead of bounds, physical ranges (SI units) give the box of every ZOH (a, b, d):

@@ -90,8 +90,8 @@ DRIVE_CASES = [
     ),
     ("  dead_zone: 0.015 ", "", "estimator.dead_zone: expected a value (required), got nothing"),
     (
-        "kind: normalized_gradient",
-        "kind: normalised_gradient",
+        "kind: rls ",
+        "kind: normalised_gradient ",
         "estimator.kind: expected one of normalized_gradient, rls, got 'normalised_gradient' "
         "(did you mean 'normalized_gradient'?)",
     ),
@@ -115,7 +115,7 @@ DRIVE_CASES = [
     (
         "initial: {a: 0.80, b: 0.35, d: 0.0}",
         "initial: {a: 0.80, b: 0.35, d: 0.0",
-        "line 12, column 9: expected valid YAML, got a syntax error: "
+        "line 13, column 9: expected valid YAML, got a syntax error: "
         "expected ',' or '}', but got ':'",
     ),
     (
@@ -339,12 +339,11 @@ def test_every_safety_key_reaches_the_config(tmp_path: Path) -> None:
 
 def test_rls_needs_no_gain_and_normalized_gradient_does(tmp_path: Path) -> None:
     path = tmp_path / "drive.yaml"
-    rls = DRIVE.replace("kind: normalized_gradient ", "kind: rls ", 1)
-    rls = rls.replace("  gain: 0.55 ", "  # gain: 0.55 ", 1)
+    rls = DRIVE.replace("  gain: 0.55 ", "  # gain: 0.55 ", 1)  # the shipped kind: rls
     rls = rls.replace("memory: 10.0 ", "memory: 4.0 ")
     path.write_text(rls)
     est = load_drive_config(path).estimator
     assert est.kind == "rls" and est.memory_s == 4.0
-    path.write_text(DRIVE.replace("  gain: 0.55 ", "  # gain: 0.55 ", 1))
+    path.write_text(rls.replace("kind: rls ", "kind: normalized_gradient ", 1))
     with pytest.raises(ConfigError, match=r"gain \(kind normalized_gradient needs it\)"):
         load_drive_config(path)

@@ -35,6 +35,10 @@ WRONG = {
 # a near-integrator (time constant 60 s) under a PI designed for a 0.4 s motor: it swings
 # slowly about the reference (bounded, checked above) instead of settling within a segment
 SLOW_WITH_TOO_STRONG = {"near-integrator"}
+# the plant changing less than this before a segment's end: the too-strong model's PI (about
+# seven times too strong after the lesson's change) needs longer to reject it (the same at
+# 2 ms and 20 ms: its design is in time, not in samples)
+RECOVERY_S = 3.0
 
 
 @pytest.mark.parametrize("wrong", list(WRONG), ids=list(WRONG))
@@ -67,10 +71,11 @@ def test_fallback_is_stable_and_tracks_with_wrong_frozen_estimates(path: Path, w
         if isinstance(seg.shape, Constant) and end - start >= 1.5:
             step = abs(seg.shape.value - y[round(start / ts)])
             window = (t >= end - 0.1 * (end - start)) & (t < end - 1e-9)
+            changes_late = any(end - RECOVERY_S < p.start_s < end for p in scenario.plant.segments)
             error = float(np.max(np.abs(y[window] - r[window])))
             if wrong == "lesson-initial":
                 assert error < 0.3, (start, end, error)
-            elif path.stem not in SLOW_WITH_TOO_STRONG and start > 0.0:
+            elif path.stem not in SLOW_WITH_TOO_STRONG and start > 0.0 and not changes_late:
                 # (from t = 0 its integrator starts at zero against the load torque)
                 assert error < 0.3 + 0.12 * step, (start, end, error, step)
         start = seg.until_s

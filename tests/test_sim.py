@@ -18,13 +18,31 @@ sys.path.insert(0, str(ROOT / "tools"))
 import compare_estimators as compare  # noqa: E402  (its drive config for each scenario)
 
 LESSON = str(ROOT / "config/scenarios/lesson.yaml")
-DRIVE = str(ROOT / "config/drive.yaml")
+DRIVE = str(ROOT / "config/drive.yaml")  # estimator.kind: rls
+RLS_LESSON_RMS = 0.012713  # the lesson scenario with the shipped config (README, make demo)
+LESSON_RMS = 0.09173  # ... with the lesson's law: the replica of its case study
 
 
-def test_lesson_scenario_rms_through_the_cli(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["sim", LESSON, "--config", DRIVE, "--json"]) == 0
+def lessons_law(tmp_path: Path) -> str:
+    """The shipped config with the lesson's law (estimator.kind: normalized_gradient)."""
+    text = Path(DRIVE).read_text()
+    assert text.count("kind: rls ") == 1
+    assert text.count("dbc: drivectl.dbc ") == 1
+    text = text.replace("dbc: drivectl.dbc ", f"dbc: {ROOT / 'config/drivectl.dbc'} ")
+    path = tmp_path / "drive-lesson.yaml"
+    path.write_text(text.replace("kind: rls ", "kind: normalized_gradient "))
+    return str(path)
+
+
+@pytest.mark.parametrize("law", ["rls", "normalized_gradient"])
+def test_lesson_scenario_rms_through_the_cli(
+    law: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = DRIVE if law == "rls" else lessons_law(tmp_path)
+    assert main(["sim", LESSON, "--config", config, "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["rms_tracking_error"] == pytest.approx(0.09173, abs=1e-5)
+    expected = RLS_LESSON_RMS if law == "rls" else LESSON_RMS
+    assert summary["rms_tracking_error"] == pytest.approx(expected, abs=1e-5)
     assert summary["samples"] == 1500
     assert summary["saturated_samples"] == 0
     assert summary["final_true"] == pytest.approx(
@@ -41,7 +59,7 @@ def test_out_dir_has_samples_summary_and_plots(
     out = tmp_path / "lesson"
     assert main(["sim", LESSON, "--config", DRIVE, "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "rms tracking error  0.09173 rad/s" in printed
+    assert f"rms tracking error  {RLS_LESSON_RMS:.5f} rad/s" in printed
     with (out / "samples.csv").open() as f:
         rows = list(csv.reader(f))
     assert tuple(rows[0]) == COLUMNS
@@ -104,12 +122,12 @@ def test_every_shipped_scenario_runs_with_a_bounded_command() -> None:
         assert np.all(np.isfinite(c["applied_control"]))
 
 
-def test_sim_goes_through_the_wire_without_rejections() -> None:
-    result = simulate(load_scenario(LESSON), load_drive_config(DRIVE))
+def test_sim_goes_through_the_wire_without_rejections(tmp_path: Path) -> None:
+    result = simulate(load_scenario(LESSON), load_drive_config(lessons_law(tmp_path)))
     assert result.latch == "lockstep"
     assert result.rejected == {}
     # the foundation figure within the codec's resolution (0.5 %)
-    assert result.summary["rms_tracking_error"] == pytest.approx(0.09173, rel=0.005)
+    assert result.summary["rms_tracking_error"] == pytest.approx(LESSON_RMS, rel=0.005)
 
 
 @pytest.mark.parametrize("name", ["lesson-delay1", "multisine-delay1"])

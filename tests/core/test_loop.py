@@ -52,7 +52,10 @@ def _delay_case(
     drive = load_drive_config(ROOT / "config/drive.yaml")
     drive = dataclasses.replace(
         drive,
-        estimator=dataclasses.replace(drive.estimator, initial=initial, dead_zone=dead_zone),
+        # the lesson's law: its dead zone makes "no adaptation" a sharp check of the timing
+        estimator=dataclasses.replace(
+            drive.estimator, kind="normalized_gradient", initial=initial, dead_zone=dead_zone
+        ),
         control=dataclasses.replace(drive.control, input_delay_samples=control_delay),
     )
     return scenario, drive

@@ -41,8 +41,9 @@ def test_exact_convergence_on_noise_free_exciting_data() -> None:
     rng = random.Random(1)
     feed(est, TRUE, 5, rng)
     assert tuple(est.theta) == pytest.approx(tuple(TRUE), abs=1e-3)  # three samples for three
-    feed(est, TRUE, 2000, rng)  # and exact once forgetting has worn the prior away
-    assert tuple(est.theta) == pytest.approx(tuple(TRUE), abs=1e-8)
+    feed(est, TRUE, 2000, rng)  # and exact once forgetting has worn the prior away (its
+    assert tuple(est.theta) == pytest.approx(tuple(TRUE), abs=1e-6)  # weight: 1e-4 of a sample)
+    assert est.changes == 0  # the first samples' large errors are no jump (P was large)
 
 
 def test_covariance_stays_symmetric_positive_definite_and_bounded_for_two_hours_at_rest() -> None:
@@ -83,6 +84,84 @@ def test_a_plant_jump_is_detected_at_once_and_learnt_within_ten_samples() -> Non
         if k == 0:
             assert est.changes == 1  # the first sample of the new plant
     assert tuple(est.theta) == pytest.approx(tuple(after), rel=0.05)
+
+
+def hold_speed(
+    est: RecursiveLeastSquares, plant: DiscretePlant, n: int, rng: random.Random, x: float
+) -> float:
+    """n samples of a loop holding 5 rad/s with the estimates (certainty equivalence, the
+    reference model's pole 0.9) on an encoder of noise 0.004 and quantum 0.01; the last
+    true speed x (process noise 0.001)."""
+
+    def measure(x: float) -> float:
+        return round((x + rng.gauss(0.0, 0.004)) / 0.01) * 0.01
+
+    y = measure(x)
+    for _ in range(n):
+        u = (0.9 * y + 0.1 * 5.0 - est.a * y - est.d) / est.b
+        x = plant.a * x + plant.b * u + plant.d + rng.gauss(0.0, 0.001)
+        y_next = measure(x)
+        est.update(y, u, y_next)
+        y = y_next
+    return x
+
+
+def test_a_load_step_at_constant_speed_moves_d_and_leaves_a_and_b() -> None:
+    # at one operating point a load change and a change of a or b look alike; the load's
+    # is the one taken (giving b the jump's spread there drove it to its bound, step by step)
+    rng = random.Random(11)
+    est = make()
+    feed(est, TRUE, 300, rng)
+    y = hold_speed(est, TRUE, 200, rng, 0.0)
+    for step in range(1, 11):  # ten load steps of 0.05 rad/s per sample, 25 samples apart
+        y = hold_speed(est, DiscretePlant(TRUE.a, TRUE.b, TRUE.d - 0.05 * step), 25, rng, y)
+    assert est.changes >= 10
+    assert est.b == pytest.approx(TRUE.b, rel=0.05)
+    assert est.a == pytest.approx(TRUE.a, rel=0.02)  # the pole and the load trade a little
+    loaded = DiscretePlant(TRUE.a, TRUE.b, TRUE.d - 0.5)
+    u = (5.0 * (1.0 - loaded.a) - loaded.d) / loaded.b  # what holds 5 rad/s now
+    predicted = est.a * 5.0 + est.b * u + est.d
+    assert predicted == pytest.approx(5.0, abs=0.01)  # the operating point, d carrying the load
+    assert y == pytest.approx(5.0, abs=0.05)
+
+
+def test_one_outlier_is_undone_by_the_next_sample() -> None:
+    rng = random.Random(12)
+    est = make()
+    feed(est, TRUE, 300, rng)
+    before = est.theta
+    y, u = 3.0, 0.4
+    est.update(y, u, TRUE.a * y + TRUE.b * u + TRUE.d + 1.0)  # one frame 1 rad/s off
+    assert est.changes == 1
+    halfway = est.theta  # the law meets the jump halfway until the next sample decides
+    assert 0.3 < (halfway.d - before.d) < 0.7
+    y, u = 2.0, -0.5
+    est.update(y, u, TRUE.a * y + TRUE.b * u + TRUE.d)
+    assert tuple(est.theta) == pytest.approx(tuple(before), abs=1e-3)
+
+
+def test_a_sensor_gone_bad_is_not_learnt_from() -> None:
+    rng = random.Random(13)
+    est = make()
+    feed(est, TRUE, 300, rng)
+    y = 3.0
+    for _ in range(4):  # a burst of 1 rad/s noise: nothing explains it
+        u = rng.uniform(-2.0, 2.0)
+        est.update(y, u, TRUE.a * y + TRUE.b * u + TRUE.d + rng.choice((-1.0, 1.0)))
+    assert tuple(est.theta) == pytest.approx(tuple(TRUE), rel=0.02)
+
+
+def test_a_small_persistent_offset_is_detected_and_learnt() -> None:
+    # at 2 ms a change of the plant shows as an error of about one noise level per sample,
+    # never 10 sigma at once nor 3 sigma RMS; at the reference model's pole it adds up
+    rng = random.Random(14)
+    est = make()
+    feed(est, TRUE, 300, rng)
+    y = hold_speed(est, TRUE, 300, rng, 0.0)
+    shifted = DiscretePlant(TRUE.a, TRUE.b, TRUE.d + 0.006)  # 1.5 noise sigma per sample
+    y = hold_speed(est, shifted, 60, rng, y)
+    assert est.changes >= 1
+    assert est.d == pytest.approx(shifted.d, abs=0.002)
 
 
 def test_no_false_alarm_on_noisy_data() -> None:

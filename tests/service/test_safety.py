@@ -15,11 +15,14 @@ ROOT = Path(__file__).resolve().parents[2]
 WRONG = load_scenario(ROOT / "config/scenarios/wrong-initial.yaml")
 
 
-def run(fallback_learning: bool) -> SimResult:
+def run(fallback_learning: bool, kind: str = "normalized_gradient") -> SimResult:
+    """The wrong start with the lesson's law: it learns slowly enough for the residual
+    monitor to trip (rls does not let it: see the last test of this group)."""
     drive = load_drive_config(ROOT / "config/drive.yaml")
     safety = dataclasses.replace(drive.service.safety, fallback_learning=fallback_learning)
     service = dataclasses.replace(drive.service, safety=safety)
-    return simulate(WRONG, dataclasses.replace(drive, service=service))
+    estimator = dataclasses.replace(drive.estimator, kind=kind)
+    return simulate(WRONG, dataclasses.replace(drive, service=service, estimator=estimator))
 
 
 def changes(states: np.ndarray) -> list[int]:
@@ -58,6 +61,16 @@ def test_without_learning_the_wrong_model_keeps_it_in_fallback() -> None:
     for end in (8.0, 14.0, 20.0):
         window = (t >= end - 0.5) & (t < end - 1e-9)
         assert np.max(np.abs(y[window] - r[window])) < 0.3, end
+
+
+def test_rls_learns_the_wrong_start_away_before_the_residual_monitor_trips() -> None:
+    c = run(True, kind="rls").columns
+    assert changes(c["state"]) == [State.ADAPTIVE]
+    eps = np.nan_to_num(c["prediction_error"])
+    window = 25  # the residual monitor's 0.5 s at 20 ms
+    rms = np.sqrt(np.convolve(eps**2, np.ones(window) / window, mode="valid"))
+    assert float(np.max(rms)) < 0.5  # the threshold: its first samples' errors come close
+    assert float(np.max(rms[50:])) < 0.05  # and a second later the model is right
 
 
 def test_learning_in_fallback_changes_nothing_when_the_model_was_right() -> None:
