@@ -69,3 +69,4 @@ safety:                        # the supervisor's monitors (README, "The safety 
   trust_time: 2.0              # s of good prediction before FALLBACK returns to ADAPTIVE
   start_mode: adaptive         # adaptive | fallback (the PI on estimator.initial, commissioning)
   fallback_learning: true      # in FALLBACK a copy of the estimator learns; ADAPTIVE again on its own
+  delay_mismatch: fallback     # the drive announces another input delay: fallback (hold FALLBACK) | warn

@@ -163,6 +163,7 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
 
 STOP_MODES = ("ramp", "torque_off")
 START_MODES = ("adaptive", "fallback")
+DELAY_MISMATCH_MODES = ("fallback", "warn")
 SAFETY_KEYS = (
     "feedback_timeout",
     "invalid_frames",
@@ -185,6 +186,7 @@ SAFETY_KEYS = (
     "trust_time",
     "start_mode",
     "fallback_learning",
+    "delay_mismatch",
 )
 
 
@@ -216,6 +218,10 @@ class SafetyConfig:
     # in FALLBACK a copy of the estimator learns from the fallback's data; once its
     # predictions are good for trust_time, ADAPTIVE resumes with its estimates
     fallback_learning: bool = True
+    # the drive announces another input delay than control.input_delay_samples: the model
+    # is wrong (rls fits a delay-blind regression fast, and the loop cycles in and out of
+    # FALLBACK); fallback: hold FALLBACK until the config is put right; warn: log only
+    delay_mismatch: str = "fallback"
 
 
 def parse_safety(root: Node) -> SafetyConfig:
@@ -257,5 +263,10 @@ def parse_safety(root: Node) -> SafetyConfig:
         start_mode=n["start_mode"].choice(START_MODES) if "start_mode" in n else d.start_mode,
         fallback_learning=(
             n["fallback_learning"].boolean() if "fallback_learning" in n else d.fallback_learning
+        ),
+        delay_mismatch=(
+            n["delay_mismatch"].choice(DELAY_MISMATCH_MODES)
+            if "delay_mismatch" in n
+            else d.delay_mismatch
         ),
     )

@@ -328,6 +328,7 @@ def test_every_safety_key_reaches_the_config(tmp_path: Path) -> None:
         "trust_time": 3.0,
         "start_mode": "fallback",
         "fallback_learning": "false",
+        "delay_mismatch": "warn",
     }
     path.write_text(DRIVE + "\nsafety:\n" + "".join(f"  {k}: {v}\n" for k, v in keys.items()))
     got = load_drive_config(path).service.safety

@@ -1,6 +1,7 @@
 """Compare the estimators on every scenario of the library: rls, normalized_gradient, oracle.
 
-    .venv/bin/python tools/compare_estimators.py [--markdown] [SCENARIO ...]
+    .venv/bin/python tools/compare_estimators.py [SCENARIO ...]
+    .venv/bin/python tools/compare_estimators.py --seeds 101,202,303 [SCENARIO ...]
 
 Each scenario runs through the simulator (the daemon's path, the wire, the emulated
 drive) three times, with nothing but the estimator changed:
@@ -19,6 +20,10 @@ scenario's settle time), rls / normalized_gradient, rls / oracle, the final para
 error of each estimator (||theta_hat - theta|| / ||theta||, at the end), and whether the
 reference is persistently exciting over the last third (the excitation monitor's
 smallest eigenvalue: its median there above ``PE_EIGENVALUE``).
+
+``--seeds``: instead, rls / normalized_gradient of every scenario with each of those seeds
+(other noise, the same plant and reference), and the median and worst over all: the
+library's figures are not one noise realisation's luck.
 """
 
 from __future__ import annotations
@@ -145,11 +150,39 @@ def compare(path: Path) -> dict[str, object]:
     }
 
 
+def seed_ratios(path: Path, seeds: list[int]) -> list[float]:
+    """rls / normalized_gradient of one scenario with each seed."""
+    scenario = load_scenario(path)
+    drive, _ = drive_for(scenario, true_plants(scenario))
+    out = []
+    for seed in seeds:
+        rls = simulate(scenario, with_kind(drive, "rls"), seed=seed)
+        ng = simulate(scenario, with_kind(drive, "normalized_gradient"), seed=seed)
+        out.append(rls.summary["rms_tracking_error"] / ng.summary["rms_tracking_error"])
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="*", help="default: config/scenarios/*.yaml")
+    parser.add_argument("--seeds", help="comma-separated seeds: rls / ng with each")
     args = parser.parse_args()
     paths = [Path(p) for p in args.scenarios] or sorted((ROOT / "config/scenarios").glob("*.yaml"))
+    if args.seeds:
+        seeds = [int(s) for s in args.seeds.split(",")]
+        ratios: list[float] = []
+        print("| scenario | " + " | ".join(f"seed {s}" for s in seeds) + " |")
+        print("| --- |" + " --- |" * len(seeds))
+        for p in paths:
+            row = seed_ratios(p, seeds)
+            ratios += row
+            print(f"| {p.stem} | " + " | ".join(f"{x:.3f}" for x in row) + " |")
+        print(
+            f"\nrls / normalized_gradient over {len(ratios)} runs: median "
+            f"{statistics.median(ratios):.3f}, worst {max(ratios):.3f}, "
+            f"more than 5 % worse: {sum(x > 1.05 for x in ratios)}"
+        )
+        return
     rows = [compare(p) for p in paths]
     print(
         "| scenario | RMS rls | RMS normalized_gradient | RMS oracle | rls / ng | rls / oracle "

@@ -234,10 +234,14 @@ class Controller:
             f"first feedback: drive announces latch {mode}, input delay {fb.input_delay_samples}"
         )
         if mode != "unknown" and fb.input_delay_samples != n:
+            hold = self.drive.service.safety.delay_mismatch == "fallback"
             self.events.append(
-                f"warning: control.input_delay_samples is {n} but the drive announces "
-                f"{fb.input_delay_samples} ({self.drive.source})"
+                f"{'error' if hold else 'warning'}: control.input_delay_samples is {n} but "
+                f"the drive announces {fb.input_delay_samples} ({self.drive.source})"
+                + (": FALLBACK, no adaptation until the config is put right" if hold else "")
             )
+            if hold:
+                self.safety.block_adaptation()
 
     # -- frames out on their own
 

@@ -208,8 +208,12 @@ class Daemon:
 
 
 def _log_events(events: list[str]) -> None:
-    """One line per event, once: stops, faults and warnings at WARNING, the rest at INFO."""
+    """One line per event, once: errors at ERROR, stops, faults and warnings at WARNING, the
+    rest at INFO."""
     for event in events:
+        if event.startswith("error"):
+            log.error("%s", event)
+            continue
         serious = event.startswith("warning") or "-> SAFE_STOP" in event or "-> FAULT" in event
         log.log(logging.WARNING if serious else logging.INFO, "%s", event)
     events.clear()

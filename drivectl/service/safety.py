@@ -31,6 +31,7 @@ class FaultCode(IntEnum):  # ControllerStatus.FaultCode
     BOUND_CONTACT = 7
     SPEED_LIMIT = 8
     STOP_REQUESTED = 9
+    DELAY_MISMATCH = 10
 
 
 class Flag(IntEnum):  # bits of the telemetry's "monitors" column
@@ -95,6 +96,7 @@ class Safety:
         self._overspeed_rad_s = cfg.max_speed_rad_s * (1.0 + cfg.overspeed_margin)
         self.shadow_residual = WindowedRms(self._window)  # the background learner's
         self._shadow_good = 0
+        self.adaptation_blocked = False  # the configured model is known wrong: no ADAPTIVE
         self.events: list[str] = []
 
     # -- triggers
@@ -184,11 +186,21 @@ class Safety:
 
     def start(self) -> None:
         """The drive is enabled: ADAPTIVE, or FALLBACK with ``start_mode: fallback`` (the PI
-        on the initial estimates, frozen, until they prove good for ``trust_time``)."""
+        on the initial estimates, frozen, until they prove good for ``trust_time``) or with
+        adaptation blocked."""
         if self.fire(Trigger.START):
             self.loop.estimator.frozen = False
-            if self.cfg.start_mode == "fallback":
+            if self.adaptation_blocked:
+                self._enter_fallback(FaultCode.DELAY_MISMATCH, 0.0, 0.0)
+            elif self.cfg.start_mode == "fallback":
                 self._enter_fallback(None, 0.0, 0.0)
+
+    def block_adaptation(self) -> None:
+        """The configured model is known wrong (the drive announces another input delay):
+        FALLBACK from now on (or from the start), never back to ADAPTIVE in this run."""
+        self.adaptation_blocked = True
+        if self.state is _ADAPTIVE:
+            self._enter_fallback(FaultCode.DELAY_MISMATCH, 0.0, 0.0)
 
     def shape_command(self, res: StepResult, reference: float, y: float) -> float:
         """The command to send for this sample, given the adaptive law's candidate."""
@@ -272,7 +284,9 @@ class Safety:
                 s_pinned = self.bound.pinned(shadow.a, shadow.b, shadow.d)
                 s_good = learner.full and s_rms < half and not s_pinned
                 self._shadow_good = self._shadow_good + 1 if s_good else 0
-            if self._good > self._trust_limit:
+            if self.adaptation_blocked:
+                pass  # whatever the estimates predict: the model's structure is wrong
+            elif self._good > self._trust_limit:
                 self._leave_fallback(None)  # the frozen estimates predict well again
             elif shadow is not None and self._shadow_good > self._trust_limit:
                 self._leave_fallback(shadow.theta)  # the learner's do

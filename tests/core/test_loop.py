@@ -57,6 +57,11 @@ def _delay_case(
             drive.estimator, kind="normalized_gradient", initial=initial, dead_zone=dead_zone
         ),
         control=dataclasses.replace(drive.control, input_delay_samples=control_delay),
+        # the delay-blind loop itself, not the guard that holds it in FALLBACK
+        service=dataclasses.replace(
+            drive.service,
+            safety=dataclasses.replace(drive.service.safety, delay_mismatch="warn"),
+        ),
     )
     return scenario, drive
 

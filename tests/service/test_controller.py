@@ -95,10 +95,27 @@ def test_status_frames_at_the_configured_rate() -> None:
     assert sent.count(0x281) == 10  # 10 Hz over 1 s of 50 Hz samples
 
 
-def test_warns_when_the_drive_announces_another_delay() -> None:
+def test_another_delay_announced_by_the_drive_holds_fallback() -> None:
+    # rls fits a delay-blind regression to a delayed drive fast and the loop would cycle
+    # in and out of FALLBACK (lesson-delay1 on drive.yaml: 1.47 rad/s RMS): no adaptation
     w = Wire()
+    for k in range(300):  # 6 s: three times the trust time
+        w.feed(y=0.01 * k, t=0.02 * k, delay=1)
+    assert any(
+        e.startswith("error: control.input_delay_samples is 0 but the drive announces 1")
+        for e in w.ctl.events
+    )
+    assert w.ctl.safety.state is State.FALLBACK
+    assert w.ctl.safety.fault_code is FaultCode.DELAY_MISMATCH
+    assert w.ctl.loop.estimator.frozen
+
+
+def test_another_delay_is_only_a_warning_with_delay_mismatch_warn() -> None:
+    safety = dataclasses.replace(DRIVE.service.safety, delay_mismatch="warn")
+    w = Wire(dataclasses.replace(DRIVE, service=dataclasses.replace(DRIVE.service, safety=safety)))
     w.feed(delay=1)
-    assert any("input_delay_samples is 0 but the drive announces 1" in e for e in w.ctl.events)
+    assert any(e.startswith("warning: control.input_delay_samples is 0") for e in w.ctl.events)
+    assert w.ctl.safety.state is State.ADAPTIVE
 
 
 def test_a_lost_frame_drops_the_broken_regression() -> None:
