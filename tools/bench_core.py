@@ -4,7 +4,11 @@
 
 Each step is timed on its own with time.perf_counter_ns (the figure includes
 the timer's own cost, printed as "timer overhead").  Inputs are the measured
-velocities and references of the lesson scenario, replayed in a cycle.  The
+velocities and references of the lesson scenario, replayed in a cycle (open
+loop: the velocities do not answer the commands, so rls sees a plant that
+jumps all the time and spends most samples with a twin on trial: its worst
+case); and the same steps in closed loop with the lesson's plant (its change at
+15 s, the encoder's noise and quantum), the per-sample cost in service.  The
 baseline is the lesson's loop body as written with NumPy arrays (theta and psi
 as arrays, ``@`` for the prediction, ``np.clip`` for the projection).  The
 simulator's rate is measured by tools/bench_loop.py.
@@ -15,6 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import gc
+import random
 import statistics
 import sys
 import time
@@ -29,6 +34,8 @@ sys.path.insert(0, str(ROOT))
 from drivectl import build_kind  # noqa: E402
 from drivectl.build import make_loop  # noqa: E402
 from drivectl.config import load_drive_config, load_scenario  # noqa: E402
+from drivectl.core.loop import AdaptiveLoop  # noqa: E402
+from drivectl.core.zoh import discretize  # noqa: E402
 from drivectl.sim import simulate  # noqa: E402
 
 
@@ -47,6 +54,32 @@ def time_steps(
             t0 = clock()
             step(y, r)
             out[i] = clock() - t0
+    finally:
+        gc.enable()
+    out.sort()
+    return out
+
+
+def time_closed_loop(loop: AdaptiveLoop, rs: list[float], seed: int = 1) -> list[int]:
+    """loop.step timed alone, the lesson's plant (ZOH, its change at 15 s) closing the
+    loop outside the timing, encoder noise 0.004 rad/s and quantum 0.01 rad/s."""
+    before = discretize(0.020, 0.080, 0.500, 0.040, 0.02)
+    after = discretize(0.032, 0.100, 0.450, 0.100, 0.02)
+    rng = random.Random(seed)
+    clock = time.perf_counter_ns
+    out = [0] * len(rs)
+    x = 0.0
+    y = 0.0
+    step = loop.step
+    gc.disable()
+    try:
+        for i, r in enumerate(rs):
+            t0 = clock()
+            res = step(y, r)
+            out[i] = clock() - t0
+            a, b, d = before if i % 1500 < 750 else after
+            x = a * x + b * res.command + d + rng.gauss(0.0, 0.001)
+            y = round((x + rng.gauss(0.0, 0.004)) / 0.01) * 0.01
     finally:
         gc.enable()
     out.sort()
@@ -89,17 +122,24 @@ def main() -> None:
     rs = (lesson.columns["reference"].tolist() * reps)[: args.steps]
 
     empty = time_steps(lambda y, r: None, ys, rs)
-    core = time_steps(make_loop(drive).step, ys, rs)
+    ng_drive = dataclasses.replace(
+        drive, estimator=dataclasses.replace(drive.estimator, kind="normalized_gradient")
+    )
+    core = time_steps(make_loop(ng_drive).step, ys, rs)
     rls_drive = dataclasses.replace(
         drive, estimator=dataclasses.replace(drive.estimator, kind="rls")
     )
     rls = time_steps(make_loop(rls_drive).step, ys, rs)
+    core_closed = time_closed_loop(make_loop(ng_drive), rs)
+    rls_closed = time_closed_loop(make_loop(rls_drive), rs)
     base = time_steps(NumpyLessonLoop().step, ys, rs)
     print(f"steps per measurement      {args.steps}")
     print(f"timer overhead             median {statistics.median(empty) / 1e3:.3f} us")
     for name, ns in (
         ("core step (NG)", core),
         ("core step (rls)", rls),
+        ("closed loop (NG)", core_closed),
+        ("closed loop (rls)", rls_closed),
         ("numpy lesson baseline", base),
     ):
         print(

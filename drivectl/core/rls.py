@@ -211,7 +211,10 @@ class RecursiveLeastSquares:
         sigma2 = self._sigma2
         scale = sigma2 * (1.0 + r)  # the predicted variance of eps
         improbable = eps * eps > self.detect_z2 * scale and abs(eps) > self.dead_zone
-        screened = self._screen(y, u, y_next, improbable)
+        if improbable or self._backup is not None or self._held > 0:
+            screened = self._screen(y, u, y_next, improbable)
+        else:
+            screened = KEEP  # (the common case, without the call)
         if screened == SKIP:
             return eps, False
         if screened == JUMPED:  # the estimates or P changed: the error against them
