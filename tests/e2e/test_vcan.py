@@ -81,6 +81,21 @@ def commands(frames: list[tuple[int, bytes]]) -> list[tuple[float, bool]]:
     return out
 
 
+def diagnose(telemetry_csv: Path, daemon_log: str) -> str:
+    """What a failed tracking check needs: the largest prediction errors with their
+    sample's latency and estimates, late samples, the daemon's status lines."""
+    rows = list(csv.DictReader(telemetry_csv.open()))
+    worst = sorted(rows, key=lambda r: -abs(float(r["prediction_error"] or 0.0)))[:8]
+    late = sum(float(r["latency_us"] or 0.0) > 5000.0 for r in rows)
+    lines = [
+        f"t {r['time_s']} eps {r['prediction_error']} latency {r['latency_us']} us "
+        f"a {r['a_hat']} b {r['b_hat']} d {r['d_hat']} state {r['state']}"
+        for r in worst
+    ]
+    status = [line for line in daemon_log.splitlines() if "status:" in line or "supervisor" in line]
+    return "\n".join([f"{late} of {len(rows)} samples over 5 ms", *lines, *status[-8:]])
+
+
 def tracking_rms(truth_csv: Path, telemetry_csv: Path, settle_s: float) -> float:
     """RMS of (true velocity - reference model); the daemon's rows aligned to the drive's."""
     truth = list(csv.DictReader(truth_csv.open()))
@@ -140,11 +155,18 @@ def test_tracks_like_the_sim_then_sigterm_puts_zero_torque_on_the_bus(
     assert "ADAPTIVE -> SAFE_STOP on feedback_lost" in daemon_log
     # a third process saw the stop: zero torque, enable off, twice
     assert commands(seen)[-2:] == [(0.0, False), (0.0, False)]
-    # it tracked: within the sim's figure for the same settings (a real-time margin)
-    rms = tracking_rms(truth, telemetry, 2.0)
-    scenario = dataclasses.replace(load_scenario(ROOT / SCENARIO), duration_s=duration)
+    # it tracked: within the sim's figure for the same settings (a real-time margin), from
+    # 3 s: the first step (at 2 s) is taken with what rls learnt at rest, from noise, and
+    # its second varies from 0.02 to 0.11 rad/s RMS with the noise's realisation (40 seeds
+    # of the sim), which a real-time run does not reproduce sample for sample
+    rms = tracking_rms(truth, telemetry, 3.0)
+    scenario = dataclasses.replace(
+        load_scenario(ROOT / SCENARIO), duration_s=duration, settle_time_s=3.0
+    )
     sim = simulate(scenario, load_drive_config(ROOT / CONFIG)).summary["rms_tracking_error"]
-    assert rms <= 1.25 * sim + 0.01, (rms, sim)
+    if rms > 1.25 * sim + 0.01:
+        why = diagnose(telemetry, daemon_log)
+        pytest.fail(f"tracking {rms:.5f} rad/s against the sim's {sim:.5f}\n{why}")
     # the candump log the daemon wrote replays through python-can and its frames are valid
     frames = read_can_log(canlog)
     ctl = DrivectlProfile(LAYOUTS, 1)
