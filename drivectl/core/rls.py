@@ -16,7 +16,7 @@ excited:
   (a floor on alertness, added along the initial covariance's shape);
 - change detection on the a-priori prediction error eps against its predicted spread
   sigma^2 (1 + psi' P psi), sigma^2 learnt online (a slow average of eps^2 while no misfit
-  is suspected, each sample's share capped): one error above ``detect_z2`` times it (10
+  is suspected, each sample's share capped): one error above ``DETECT_Z2`` times it (10
   sigma); a short average of eps^2 above ``POWER_Z2`` times it (3 sigma RMS over about 5
   samples: a small load step, an inertia change under a moving reference); a longer
   average of eps above ``BIAS_Z2`` times its own spread without a misfit, learnt (the
@@ -61,6 +61,7 @@ import math
 
 from drivectl.core.zoh import DiscretePlant, ParameterBox
 
+DETECT_Z2 = 100.0  # one error beyond 10 sigma of its predicted spread: improbable
 POWER_RATE = 0.2  # the short average's weight of a new eps^2 (memory about 5 samples)
 POWER_Z2 = 9.0  # its threshold: an RMS error of 3 sigma over those samples
 BIAS_RATE = 0.05  # the longer average's weight of a new eps (memory about 20 samples)
@@ -106,7 +107,6 @@ class RecursiveLeastSquares:
         "changes",
         "d",
         "dead_zone",
-        "detect_z2",
         "forgetting",
         "frozen",
         "trace_max",
@@ -120,9 +120,6 @@ class RecursiveLeastSquares:
         box: ParameterBox,
         initial: DiscretePlant,
         initial_covariance: tuple[float, float, float],
-        *,
-        detect_z2: float = 100.0,
-        noise_std: float | None = None,
     ) -> None:
         if not 0.0 < forgetting <= 1.0:
             raise ValueError(f"forgetting must be in (0, 1], got {forgetting!r}")
@@ -132,8 +129,6 @@ class RecursiveLeastSquares:
             raise ValueError(f"initial covariance must be > 0, got {initial_covariance!r}")
         if not box.contains(*initial):
             raise ValueError(f"initial estimate {tuple(initial)!r} lies outside the bounds")
-        if not detect_z2 > 0.0:
-            raise ValueError(f"change detection needs detect_z2 > 0, got {detect_z2!r}")
         self.forgetting = forgetting
         self.dead_zone = dead_zone
         self.box = box
@@ -143,11 +138,10 @@ class RecursiveLeastSquares:
         self._p = list(self._p0)
         self.trace_max = pa + pb + pd
         self.trace_min = TRACE_FLOOR * self.trace_max
-        self.detect_z2 = detect_z2
         # the measurement noise: a floor from the dead zone (set just above the noise)
         prior = dead_zone if dead_zone > 0.0 else 0.01  # rad/s: the noise scale's prior
-        self._sigma2_floor = (prior / 10.0) ** 2 if noise_std is None else noise_std**2
-        self._sigma2 = prior**2 if noise_std is None else noise_std**2
+        self._sigma2_floor = (prior / 10.0) ** 2
+        self._sigma2 = prior**2
         self._power = 0.0  # a short average of eps^2
         self._bias = 0.0  # a longer average of eps
         self._colour = WHITE  # its variance without a misfit over sigma^2 (learnt)
@@ -188,7 +182,6 @@ class RecursiveLeastSquares:
             self.box,
             self.theta,
             (self._p0[0], self._p0[3], self._p0[5]),
-            detect_z2=self.detect_z2,
         )
         twin._p = list(self._p)
         twin._sigma2 = self._sigma2
@@ -210,7 +203,7 @@ class RecursiveLeastSquares:
         r = self._spread(y, u)  # psi' P psi >= 0
         sigma2 = self._sigma2
         scale = sigma2 * (1.0 + r)  # the predicted variance of eps
-        improbable = eps * eps > self.detect_z2 * scale and abs(eps) > self.dead_zone
+        improbable = eps * eps > DETECT_Z2 * scale and abs(eps) > self.dead_zone
         if improbable or self._backup is not None or self._held > 0:
             screened = self._screen(y, u, y_next, improbable)
         else:
@@ -267,7 +260,7 @@ class RecursiveLeastSquares:
         return eps, True
 
     def _screen(self, y: float, u: float, y_next: float, improbable: bool) -> int:
-        """One improbable error (``detect_z2``, 10 sigma): a jump, taken at once, on
+        """One improbable error (``DETECT_Z2``, 10 sigma): a jump, taken at once, on
         probation for the hold-off. The next sample picks the best predictor of it: the
         model before (then it was an outlier), the load's jump, or the full jump's twin;
         an improbable error later in the hold-off undoes the jump unless the twin predicts
@@ -278,12 +271,12 @@ class RecursiveLeastSquares:
         if backup is not None:
             self._probation += 1
             alt = self._alt
-            limit = 2.0 * self.detect_z2 * self._sigma2  # two samples' noise, 10 sigma
+            limit = 2.0 * DETECT_Z2 * self._sigma2  # two samples' noise, 10 sigma
             if self._probation == 1:
                 self.a, self.b, self.d = self._ja, self._jb, self._jd  # not the halfway mean
-                e_jump = y_next - (self.a * y + self.b * u + self.d)
-                e_old = y_next - (backup.a * y + backup.b * u + backup.d)
-                e_alt = e_jump if alt is None else y_next - (alt.a * y + alt.b * u + alt.d)
+                e_jump = _error(self, y, u, y_next)
+                e_old = _error(backup, y, u, y_next)
+                e_alt = e_jump if alt is None else _error(alt, y, u, y_next)
                 if e_old * e_old < min(e_jump * e_jump, e_alt * e_alt):
                     self._adopt(backup)  # no jump: an outlier, or the sensor gone bad
                     self._backup = None
@@ -295,10 +288,11 @@ class RecursiveLeastSquares:
                 return JUMPED
             if improbable:  # the jump's model fails: not a plain jump after all
                 self._backup = None
-                e_alt = limit if alt is None else y_next - (alt.a * y + alt.b * u + alt.d)
-                if alt is not None and e_alt * e_alt < limit:
-                    self._adopt(alt)  # a and b moved too
-                    return JUMPED
+                if alt is not None:
+                    e_alt = _error(alt, y, u, y_next)
+                    if e_alt * e_alt < limit:
+                        self._adopt(alt)  # a and b moved too
+                        return JUMPED
                 self._adopt(backup)  # the sensor gone bad
                 self._held = 1
                 return SKIP
@@ -487,6 +481,11 @@ class RecursiveLeastSquares:
             theta[worst] = target
             fixed[worst] = True
         return theta[0], theta[1], theta[2]
+
+
+def _error(model: RecursiveLeastSquares, y: float, u: float, y_next: float) -> float:
+    """That model's a-priori prediction error for the sample."""
+    return y_next - (model.a * y + model.b * u + model.d)
 
 
 def default_covariance(box: ParameterBox) -> tuple[float, float, float]:
