@@ -212,10 +212,12 @@ def _log_events(events: list[str]) -> None:
     rest at INFO."""
     for event in events:
         if event.startswith("error"):
-            log.error("%s", event)
-            continue
-        serious = event.startswith("warning") or "-> SAFE_STOP" in event or "-> FAULT" in event
-        log.log(logging.WARNING if serious else logging.INFO, "%s", event)
+            level = logging.ERROR
+        elif event.startswith("warning") or "-> SAFE_STOP" in event or "-> FAULT" in event:
+            level = logging.WARNING
+        else:
+            level = logging.INFO
+        log.log(level, "%s", event)
     events.clear()
 
 

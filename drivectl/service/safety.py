@@ -303,7 +303,8 @@ class Safety:
             self.pi.gains = self._gains()
             self.pi.bumpless(self._u_good, reference, y)
             self._good = 0
-            if self.cfg.fallback_learning:
+            if self.cfg.fallback_learning and not self.adaptation_blocked:
+                # (blocked, nothing it learns could be used: no learner to run every sample)
                 learner = est.copy()
                 learner.frozen = False
                 self.loop.shadow = learner
