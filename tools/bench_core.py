@@ -7,7 +7,7 @@ the timer's own cost, printed as "timer overhead").  Inputs are the measured
 velocities and references of the lesson scenario, replayed in a cycle (open
 loop: the velocities do not answer the commands, so rls sees a plant that
 jumps all the time and spends most samples with a twin on trial: its worst
-case); and the same steps in closed loop with the lesson's plant (its change at
+case); and the same steps in closed loop with the lesson scenario's plant (its change at
 15 s, the encoder's noise and quantum), the per-sample cost in service.  The
 baseline is the lesson's loop body as written with NumPy arrays (theta and psi
 as arrays, ``@`` for the prediction, ``np.clip`` for the projection).  The
@@ -33,9 +33,9 @@ sys.path.insert(0, str(ROOT))
 
 from drivectl import build_kind  # noqa: E402
 from drivectl.build import make_loop  # noqa: E402
-from drivectl.config import load_drive_config, load_scenario  # noqa: E402
+from drivectl.config import Scenario, load_drive_config, load_scenario  # noqa: E402
 from drivectl.core.loop import AdaptiveLoop  # noqa: E402
-from drivectl.core.zoh import discretize  # noqa: E402
+from drivectl.plant import PlantSchedule, quantize  # noqa: E402
 from drivectl.sim import simulate  # noqa: E402
 
 
@@ -60,11 +60,17 @@ def time_steps(
     return out
 
 
-def time_closed_loop(loop: AdaptiveLoop, rs: list[float], seed: int = 1) -> list[int]:
-    """loop.step timed alone, the lesson's plant (ZOH, its change at 15 s) closing the
-    loop outside the timing, encoder noise 0.004 rad/s and quantum 0.01 rad/s."""
-    before = discretize(0.020, 0.080, 0.500, 0.040, 0.02)
-    after = discretize(0.032, 0.100, 0.450, 0.100, 0.02)
+def time_closed_loop(
+    loop: AdaptiveLoop, scenario: Scenario, rs: list[float], seed: int = 1
+) -> list[int]:
+    """loop.step timed alone, the scenario's plant (its segments, process noise, encoder
+    noise and quantum) closing the loop outside the timing, the scenario run in a cycle."""
+    ts = scenario.sample_time_s
+    schedule = PlantSchedule(scenario.plant.segments, ts)
+    plants = [schedule.at(k * ts) for k in range(scenario.samples)]
+    process = scenario.plant.process_noise_std
+    noise = scenario.plant.measurement_noise_std
+    quantum = scenario.plant.encoder_quantum
     rng = random.Random(seed)
     clock = time.perf_counter_ns
     out = [0] * len(rs)
@@ -77,9 +83,9 @@ def time_closed_loop(loop: AdaptiveLoop, rs: list[float], seed: int = 1) -> list
             t0 = clock()
             res = step(y, r)
             out[i] = clock() - t0
-            a, b, d = before if i % 1500 < 750 else after
-            x = a * x + b * res.command + d + rng.gauss(0.0, 0.001)
-            y = round((x + rng.gauss(0.0, 0.004)) / 0.01) * 0.01
+            a, b, d = plants[i % len(plants)]
+            x = a * x + b * res.command + d + rng.gauss(0.0, process)
+            y = quantize(x + rng.gauss(0.0, noise), quantum)
     finally:
         gc.enable()
     out.sort()
@@ -130,8 +136,8 @@ def main() -> None:
         drive, estimator=dataclasses.replace(drive.estimator, kind="rls")
     )
     rls = time_steps(make_loop(rls_drive).step, ys, rs)
-    core_closed = time_closed_loop(make_loop(ng_drive), rs)
-    rls_closed = time_closed_loop(make_loop(rls_drive), rs)
+    core_closed = time_closed_loop(make_loop(ng_drive), scenario, rs)
+    rls_closed = time_closed_loop(make_loop(rls_drive), scenario, rs)
     base = time_steps(NumpyLessonLoop().step, ys, rs)
     print(f"steps per measurement      {args.steps}")
     print(f"timer overhead             median {statistics.median(empty) / 1e3:.3f} us")

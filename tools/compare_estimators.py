@@ -128,12 +128,18 @@ def persistently_exciting(result: SimResult) -> bool:
     return bool(last.size) and float(np.median(last)) > PE_EIGENVALUE
 
 
+def both(scenario: Scenario, drive: DriveConfig, seed: int | None) -> tuple[SimResult, SimResult]:
+    """The scenario with rls and with normalized_gradient, nothing else changed."""
+    rls = simulate(scenario, with_kind(drive, "rls"), seed=seed)
+    ng = simulate(scenario, with_kind(drive, "normalized_gradient"), seed=seed)
+    return rls, ng
+
+
 def compare(path: Path) -> dict[str, object]:
     scenario = load_scenario(path)
     plants = true_plants(scenario)
     drive, used = drive_for(scenario, plants)
-    rls = simulate(scenario, with_kind(drive, "rls"))
-    ng = simulate(scenario, with_kind(drive, "normalized_gradient"))
+    rls, ng = both(scenario, drive, None)
     oracle = simulate(scenario, drive, estimator=Oracle(plants))
     e = {k: r.summary["rms_tracking_error"] for k, r in (("rls", rls), ("ng", ng), ("or", oracle))}
     return {
@@ -156,8 +162,7 @@ def seed_ratios(path: Path, seeds: list[int]) -> list[float]:
     drive, _ = drive_for(scenario, true_plants(scenario))
     out = []
     for seed in seeds:
-        rls = simulate(scenario, with_kind(drive, "rls"), seed=seed)
-        ng = simulate(scenario, with_kind(drive, "normalized_gradient"), seed=seed)
+        rls, ng = both(scenario, drive, seed)
         out.append(rls.summary["rms_tracking_error"] / ng.summary["rms_tracking_error"])
     return out
 
