@@ -283,14 +283,27 @@ class RecursiveLeastSquares:
                     if e_old * e_old > limit:
                         self._held = 1
                         return SKIP
-                elif alt is not None and e_alt * e_alt < e_jump * e_jump:
-                    self._adopt(alt)  # the full jump's model: a and b moved too
+                elif (
+                    e_jump * e_jump > limit
+                    and e_jump * e_old > 0.0
+                    and (e_jump * e_jump < e_old * e_old)
+                ):
+                    # the jump went the right way, not far enough: a change spread over
+                    # two samples (one inside a decimated block): the load's spread again
+                    self._p = self._after_jump(full=False)
+                    if alt is not None:
+                        alt._p = alt._after_jump(full=True)
+                    self._probation = 0
+                elif alt is not None and e_alt * e_alt < e_jump * e_jump and not alt._at_face():
+                    # the full jump's model: a and b moved too (not if one sample pushed it
+                    # onto a face of the box: no physical motor there, an overfit)
+                    self._adopt(alt)
                 return JUMPED
             if improbable:  # the jump's model fails: not a plain jump after all
                 self._backup = None
                 if alt is not None:
                     e_alt = _error(alt, y, u, y_next)
-                    if e_alt * e_alt < limit:
+                    if e_alt * e_alt < limit and not alt._at_face():
                         self._adopt(alt)  # a and b moved too
                         return JUMPED
                 self._adopt(backup)  # the sensor gone bad
@@ -430,6 +443,19 @@ class RecursiveLeastSquares:
             self._trial = 0
         alt._p = alt._after_jump(full=True)
         self._p = self._after_jump(full=False)
+
+    def _at_face(self) -> bool:
+        """Is an estimate within a millionth of the box's width from a face?"""
+        box = self.box
+        for x, lo, hi in (
+            (self.a, box.a_min, box.a_max),
+            (self.b, box.b_min, box.b_max),
+            (self.d, box.d_min, box.d_max),
+        ):
+            tol = 1e-6 * (hi - lo)
+            if x <= lo + tol or x >= hi - tol:
+                return True
+        return False
 
     def _adopt(self, other: RecursiveLeastSquares) -> None:
         self.a, self.b, self.d = other.a, other.b, other.d
