@@ -35,6 +35,7 @@ demo: $(VENV)/.installed-demo
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check drivectl tests tools
+	$(BIN)/ruff format --check drivectl tests tools
 	$(BIN)/mypy
 
 system-deps:

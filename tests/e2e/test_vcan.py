@@ -277,9 +277,7 @@ def test_a_bad_crc_flood_latches_fault_with_zero_torque(vcan0: str, tmp_path: Pa
     log = (tmp_path / "daemon.txt").read_text()
     assert "-> FAULT on invalid_flood" in log
     ctl = DrivectlProfile(LAYOUTS, 1)
-    bad = [
-        f for f in frames if f.can_id == 0x181 and ctl.decode_feedback(f.can_id, f.data) is None
-    ]
+    bad = [f for f in frames if f.can_id == 0x181 and ctl.decode_feedback(f.can_id, f.data) is None]
     assert len(bad) >= 10  # about 25 corrupted frames in 0.5 s
     stop = first_stop_after(frames, bad[0].timestamp_s)
     reaction = stop - bad[0].timestamp_s
@@ -292,9 +290,7 @@ def test_a_bad_crc_flood_latches_fault_with_zero_torque(vcan0: str, tmp_path: Pa
     assert later and all(c == (0.0, False) for c in later)
 
 
-def test_withdrawing_enable_ramps_to_standstill_then_torque_off(
-    vcan0: str, tmp_path: Path
-) -> None:
+def test_withdrawing_enable_ramps_to_standstill_then_torque_off(vcan0: str, tmp_path: Path) -> None:
     config = tmp_path / "drive.yaml"
     text = (ROOT / CONFIG).read_text()
     for old, new in (
