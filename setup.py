@@ -18,6 +18,7 @@ NATIVE_MODULES = [
     "drivectl/codec/crc.py",
     "drivectl/codec/e2e.py",
     "drivectl/codec/profile.py",
+    "drivectl/core/blocks.py",
     "drivectl/core/estimators.py",
     "drivectl/core/fallback.py",
     "drivectl/core/law.py",

@@ -6,6 +6,7 @@ with one line: ``<file>: <key path>: expected <what>, got <what>``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,11 +16,16 @@ from drivectl.config_reference import reference_profile
 from drivectl.config_schema import Node
 from drivectl.config_service import SERVICE_KEYS, ServiceConfig, parse_service
 from drivectl.core.reference import ReferenceProfile
-from drivectl.core.zoh import DiscretePlant, ParameterBox, box_from_physical_ranges
+from drivectl.core.zoh import DiscretePlant, ParameterBox, PhysicalRanges, discretize
 from drivectl.errors import ConfigError
 from drivectl.plant import MotorSegment
 
 ESTIMATOR_KINDS = ("normalized_gradient", "rls")
+# rls's blocks hold at most this many samples: the mean of more is so much less noisy that
+# one block's misfit after an abrupt change reads as overwhelming evidence and the
+# full-spread twin overfits it (measured: joint-1ms at 1 ms, 10 samples 5.9x the oracle,
+# 6 samples 2.8x; README, "Fast sampling")
+MAX_BLOCK_SAMPLES = 6
 
 
 @dataclass(frozen=True, slots=True)
@@ -30,7 +36,16 @@ class EstimatorConfig:
     dead_zone: float
     initial: DiscretePlant
     bounds: ParameterBox
-    memory_s: float = 10.0  # rls: forgetting = 1 - sample_time / memory
+    memory_s: float = 10.0  # rls: forgetting = 1 - period / memory
+    period_s: float = 0.01  # rls: regress on means of blocks this long (at most 6 samples)
+    # the continuous motor's ranges the bounds came from (None: bounds given as a, b, d)
+    physical: PhysicalRanges | None = None
+
+    def block_samples(self, sample_time_s: float) -> int:
+        """Samples per block of the rls regression: the fewest that last ``period_s``, at most
+        ``MAX_BLOCK_SAMPLES`` (1: the regression of every sample, at sample times of
+        ``period_s`` and longer)."""
+        return max(1, min(MAX_BLOCK_SAMPLES, math.ceil(self.period_s / sample_time_s - 1e-9)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -154,16 +169,64 @@ def load_drive_config(path: str | Path) -> DriveConfig:
 
 def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
     node.keys(
-        required=("kind", "dead_zone", "initial"),
-        optional=("gain", "normalization", "memory", "bounds", "physical_bounds"),
+        required=("kind", "dead_zone"),
+        optional=(
+            "initial",
+            "gain",
+            "normalization",
+            "memory",
+            "period",
+            "bounds",
+            "physical_bounds",
+        ),
     )
     kind = node["kind"].choice(ESTIMATOR_KINDS)
     if kind == "normalized_gradient":
         for key in ("gain", "normalization"):
             if key not in node:
                 raise node.fail(f"{key} (kind normalized_gradient needs it)", f"no {key}")
-    box = _bounds(node, sample_time_s)
+    box, physical = _bounds(node, sample_time_s)
+    initial = _initial(node, box, physical, sample_time_s)
+    return EstimatorConfig(
+        kind=kind,
+        gain=node["gain"].number(gt=0.0, lt=2.0) if "gain" in node else 0.55,
+        normalization=node["normalization"].number(gt=0.0) if "normalization" in node else 1.0,
+        dead_zone=node["dead_zone"].number(ge=0.0),
+        initial=initial,
+        bounds=box,
+        memory_s=node["memory"].number(gt=sample_time_s) if "memory" in node else 10.0,
+        period_s=node["period"].number(gt=0.0) if "period" in node else 0.01,
+        physical=physical,
+    )
+
+
+PHYSICAL_KEYS = ("inertia", "viscous_friction", "torque_constant", "load_torque")
+
+
+def _initial(
+    node: Node, box: ParameterBox, physical: PhysicalRanges | None, sample_time_s: float
+) -> DiscretePlant:
+    """``initial`` as {a, b, d} or as a motor (the four physical keys), inside the bounds;
+    without it (physical_bounds only) the motor in the middle of the ranges."""
+    if "initial" not in node:
+        if physical is None:
+            raise ConfigError(
+                node.source, node.child_path("initial"), "a value (required with bounds)", "nothing"
+            )
+        return box.project(*discretize(*physical.middle(), sample_time_s))
     initial_node = node["initial"]
+    if isinstance(initial_node.value, dict) and "a" not in initial_node.value:
+        initial_node.keys(required=PHYSICAL_KEYS)
+        j = initial_node["inertia"].number(gt=0.0)
+        bf = initial_node["viscous_friction"].number(ge=0.0)
+        kt = initial_node["torque_constant"].number(gt=0.0)
+        tl = initial_node["load_torque"].number()
+        initial = discretize(j, bf, kt, tl, sample_time_s)
+        if not box.contains(*initial, tol=1e-12):
+            raise initial_node.fail(
+                "a motor inside the bounds", f"(a, b, d) {tuple(round(x, 6) for x in initial)}"
+            )
+        return box.project(*initial)
     initial = _theta(initial_node)
     for key, value, lo, hi in zip(
         ("a", "b", "d"),
@@ -179,15 +242,7 @@ def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
                 f"a value inside the bounds [{lo:.6g}, {hi:.6g}]",
                 f"{value!r}",
             )
-    return EstimatorConfig(
-        kind=kind,
-        gain=node["gain"].number(gt=0.0, lt=2.0) if "gain" in node else 0.55,
-        normalization=node["normalization"].number(gt=0.0) if "normalization" in node else 1.0,
-        dead_zone=node["dead_zone"].number(ge=0.0),
-        initial=initial,
-        bounds=box,
-        memory_s=node["memory"].number(gt=sample_time_s) if "memory" in node else 10.0,
-    )
+    return initial
 
 
 def _theta(node: Node) -> DiscretePlant:
@@ -195,7 +250,7 @@ def _theta(node: Node) -> DiscretePlant:
     return DiscretePlant(*(node[k].number() for k in ("a", "b", "d")))
 
 
-def _bounds(node: Node, sample_time_s: float) -> ParameterBox:
+def _bounds(node: Node, sample_time_s: float) -> tuple[ParameterBox, PhysicalRanges | None]:
     has_discrete = "bounds" in node
     has_physical = "physical_bounds" in node
     if has_discrete == has_physical:
@@ -213,14 +268,16 @@ def _bounds(node: Node, sample_time_s: float) -> ParameterBox:
             raise ConfigError(
                 node.source, b["b"].path, "b_min > 0 (the law divides by b)", f"{b_lo!r}"
             )
-        return ParameterBox(a_lo, a_hi, b_lo, b_hi, d_lo, d_hi)
+        return ParameterBox(a_lo, a_hi, b_lo, b_hi, d_lo, d_hi), None
     p = node["physical_bounds"]
-    p.keys(required=("inertia", "viscous_friction", "torque_constant", "load_torque"))
-    inertia = p["inertia"].interval(gt=0.0)
-    friction = p["viscous_friction"].interval(ge=0.0)
-    torque_constant = p["torque_constant"].interval(gt=0.0)
-    load = p["load_torque"].interval()
-    return box_from_physical_ranges(inertia, friction, torque_constant, load, sample_time_s)
+    p.keys(required=PHYSICAL_KEYS)
+    physical = PhysicalRanges(
+        p["inertia"].interval(gt=0.0),
+        p["viscous_friction"].interval(ge=0.0),
+        p["torque_constant"].interval(gt=0.0),
+        p["load_torque"].interval(),
+    )
+    return physical.box(sample_time_s), physical
 
 
 def _control(node: Node) -> ControlConfig:

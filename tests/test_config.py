@@ -30,7 +30,7 @@ DRIVE_CASES = [
         "gain: 0.55 ",
         "gian: 0.55 ",
         "estimator.gian: expected one of kind, dead_zone, initial, gain, normalization, memory, "
-        "bounds, physical_bounds, got unknown key 'gian' (did you mean 'gain'?)",
+        "period, bounds, physical_bounds, got unknown key 'gian' (did you mean 'gain'?)",
     ),
     (
         "normalization: 1.0 ",

@@ -1,4 +1,4 @@
-"""Issue 6's targets, checked on the simulator (deterministic: seeded scenarios).
+"""The estimator issues' targets (6 and 11), checked on the simulator (seeded: deterministic).
 
 The figures come from tools/compare_estimators.py (the README's table); each assertion
 here keeps a margin below its target (20 %, 10 % for the delayed lesson at 0.0245, 5 % for
@@ -60,3 +60,26 @@ def test_parameters_within_5_percent_where_the_reference_excites(
     assert len(exciting) >= 8
     for r in exciting:
         assert float(r["param_rls"]) < 0.05, r["scenario"]  # type: ignore[arg-type]
+
+
+# Issue 11: the loop at fast sampling (rls on block means; README, "Fast sampling")
+FAST_MS = (1.0, 2.0, 5.0)
+
+
+@pytest.mark.parametrize("sample_time_ms", FAST_MS)
+def test_the_lesson_within_4_times_the_oracle_at_fast_sample_times(sample_time_ms: float) -> None:
+    r = compare.compare(SCENARIOS / "lesson.yaml", sample_time_ms / 1000.0)
+    assert float(r["rls/oracle"]) <= 0.8 * 4.0  # type: ignore[arg-type]
+
+
+def test_the_fast_scenarios_within_4_times_the_oracle(table: list[dict[str, object]]) -> None:
+    fast = [
+        r
+        for p, r in zip(sorted(SCENARIOS.glob("*.yaml")), table, strict=True)
+        if round(compare.load_scenario(p).sample_time_s * 1000.0, 6) in FAST_MS
+    ]
+    assert {"lesson-1ms", "joint-1ms", "lesson-2ms", "light-fast", "lesson-5ms"} <= {
+        str(r["scenario"]) for r in fast
+    }
+    for r in fast:
+        assert float(r["rls/oracle"]) <= 0.8 * 4.0, r["scenario"]  # type: ignore[arg-type]

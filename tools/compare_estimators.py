@@ -21,6 +21,11 @@ error of each estimator (||theta_hat - theta|| / ||theta||, at the end), and whe
 reference is persistently exciting over the last third (the excitation monitor's
 smallest eigenvalue: its median there above ``PE_EIGENVALUE``).
 
+``--sample-times 0.001,0.002,0.005``: instead, rls / oracle of every scenario resampled at
+each of those sample times (the same motors, references and noise levels; scenarios with
+an ``initial_estimate``, which is per-sample values, are left out), and of the lesson's
+motor among them: how the estimator holds up as the loop runs faster.
+
 ``--seeds``: instead, rls / normalized_gradient of every scenario with each of those seeds
 (other noise, the same plant and reference), and the median and worst over all: the
 library's figures are not one noise realisation's luck.
@@ -34,6 +39,7 @@ import math
 import statistics
 import sys
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -41,7 +47,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from drivectl.config import DriveConfig, Scenario, load_drive_config, load_scenario  # noqa: E402
-from drivectl.core.zoh import DiscretePlant, box_from_physical_ranges, discretize  # noqa: E402
+from drivectl.core.zoh import DiscretePlant, PhysicalRanges, discretize  # noqa: E402
 from drivectl.plant import PlantSchedule  # noqa: E402
 from drivectl.sim import SimResult, simulate  # noqa: E402
 
@@ -104,9 +110,12 @@ def drive_for(scenario: Scenario, plants: list[DiscretePlant]) -> tuple[DriveCon
     if same_ts and all(box.contains(*p) for p in plants):
         return drive, name
     ts = scenario.sample_time_s
-    wide = box_from_physical_ranges(*WIDE, ts)
+    physical = PhysicalRanges(*WIDE)
+    wide = physical.box(ts)
     initial = wide.project(*discretize(*MID, ts))
-    estimator = dataclasses.replace(drive.estimator, bounds=wide, initial=DiscretePlant(*initial))
+    estimator = dataclasses.replace(
+        drive.estimator, bounds=wide, initial=DiscretePlant(*initial), physical=physical
+    )
     return dataclasses.replace(drive, sample_time_s=ts, estimator=estimator), f"{name}, WIDE box"
 
 
@@ -135,8 +144,10 @@ def both(scenario: Scenario, drive: DriveConfig, seed: int | None) -> tuple[SimR
     return rls, ng
 
 
-def compare(path: Path) -> dict[str, object]:
+def compare(path: Path, sample_time_s: float | None = None) -> dict[str, object]:
     scenario = load_scenario(path)
+    if sample_time_s is not None:
+        scenario = dataclasses.replace(scenario, sample_time_s=sample_time_s)
     plants = true_plants(scenario)
     drive, used = drive_for(scenario, plants)
     rls, ng = both(scenario, drive, None)
@@ -167,12 +178,41 @@ def seed_ratios(path: Path, seeds: list[int]) -> list[float]:
     return out
 
 
+def resampled(paths: list[Path], sample_times: list[float]) -> dict[str, list[float]]:
+    """rls / oracle of each scenario at each sample time (those without initial_estimate)."""
+    table = {}
+    for p in paths:
+        if load_scenario(p).initial_estimate is None:
+            table[p.stem] = [cast(float, compare(p, ts)["rls/oracle"]) for ts in sample_times]
+    return table
+
+
+def print_resampled(paths: list[Path], sample_times: list[float]) -> None:
+    table = resampled(paths, sample_times)
+    print("| scenario | " + " | ".join(f"{ts * 1000:g} ms" for ts in sample_times) + " |")
+    print("| --- |" + " --- |" * len(sample_times))
+    for name, row in table.items():
+        print(f"| {name} | " + " | ".join(f"{x:.2f}" for x in row) + " |")
+    for i, ts in enumerate(sample_times):
+        column = [row[i] for row in table.values()]
+        print(
+            f"\nat {ts * 1000:g} ms: rls / oracle median {statistics.median(column):.2f}, worst "
+            f"{max(column):.2f} ({max(table, key=lambda n: table[n][i])})",
+            end="",
+        )
+    print()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="*", help="default: config/scenarios/*.yaml")
     parser.add_argument("--seeds", help="comma-separated seeds: rls / ng with each")
+    parser.add_argument("--sample-times", help="comma-separated s: rls / oracle resampled")
     args = parser.parse_args()
     paths = [Path(p) for p in args.scenarios] or sorted((ROOT / "config/scenarios").glob("*.yaml"))
+    if args.sample_times:
+        print_resampled(paths, [float(x) for x in args.sample_times.split(",")])
+        return
     if args.seeds:
         seeds = [int(s) for s in args.seeds.split(",")]
         ratios: list[float] = []

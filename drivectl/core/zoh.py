@@ -84,6 +84,65 @@ def discretize(
     return DiscretePlant(a, torque_constant_nm * gain, -load_torque_nm * gain)
 
 
+@dataclass(frozen=True, slots=True)
+class PhysicalRanges:
+    """Prior ranges of the continuous motor (SI units), whatever the sample time."""
+
+    inertia_kg_m2: tuple[float, float]
+    viscous_friction_nm_s: tuple[float, float]
+    torque_constant_nm: tuple[float, float]
+    load_torque_nm: tuple[float, float]
+
+    def box(self, sample_time_s: float) -> ParameterBox:
+        return box_from_physical_ranges(
+            self.inertia_kg_m2,
+            self.viscous_friction_nm_s,
+            self.torque_constant_nm,
+            self.load_torque_nm,
+            sample_time_s,
+        )
+
+    def middle(self) -> tuple[float, float, float, float]:
+        """A motor in the middle of the ranges: the geometric mean of the inertia's and the
+        torque constant's (scales), the midpoint of the friction's and the load's."""
+        j, bf, kt, tl = (
+            self.inertia_kg_m2,
+            self.viscous_friction_nm_s,
+            self.torque_constant_nm,
+            self.load_torque_nm,
+        )
+        return (
+            math.sqrt(j[0] * j[1]),
+            0.5 * (bf[0] + bf[1]),
+            math.sqrt(kt[0] * kt[1]),
+            0.5 * (tl[0] + tl[1]),
+        )
+
+
+def implied_motor(box: ParameterBox, sample_time_s: float) -> str:
+    """What a box of (a, b, d) means at one sample time, as the continuous motor's ratios
+    (only ratios to the inertia are identifiable): B/J in 1/s from a, Kt/J in rad/s^2 per
+    command unit and load/J in rad/s^2 from b and d (at the box's a extremes)."""
+    ts = sample_time_s
+
+    def friction_over_inertia(a: float) -> float:
+        return math.inf if a <= 0.0 else -math.log(a) / ts
+
+    def per_unit_a(a: float) -> float:  # x/J = (b or -d) * that, from b = Kt/J Ts (1-e^-x)/x
+        f = friction_over_inertia(a)
+        if math.isinf(f):
+            return math.inf
+        return 1.0 / (ts * _one_minus_exp_over_x(f * ts))
+
+    lo, hi = per_unit_a(box.a_max), per_unit_a(box.a_min)
+    return (
+        f"B/J {friction_over_inertia(box.a_max):.4g} to {friction_over_inertia(box.a_min):.4g} "
+        f"1/s, Kt/J {box.b_min * lo:.4g} to {box.b_max * hi:.4g} rad/s^2 per unit, "
+        f"load/J {-box.d_max * (hi if box.d_max > 0 else lo):.4g} to "
+        f"{-box.d_min * (hi if box.d_min < 0 else lo):.4g} rad/s^2"
+    )
+
+
 def box_from_physical_ranges(
     inertia_kg_m2: tuple[float, float],
     viscous_friction_nm_s: tuple[float, float],
