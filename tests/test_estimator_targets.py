@@ -62,6 +62,13 @@ def test_parameters_within_5_percent_where_the_reference_excites(
         assert float(r["param_rls"]) < 0.05, r["scenario"]  # type: ignore[arg-type]
 
 
+def test_no_shipped_scenario_trips_the_bound_contact_monitor(
+    table: list[dict[str, object]],
+) -> None:
+    for r in table:  # every motor lies inside its box: a trip would be false
+        assert r["bound_trips"] == 0, r["scenario"]
+
+
 # Issue 11: the loop at fast sampling (rls on block means; README, "Fast sampling")
 FAST_MS = (1.0, 2.0, 5.0)
 
@@ -70,6 +77,7 @@ FAST_MS = (1.0, 2.0, 5.0)
 def test_the_lesson_within_4_times_the_oracle_at_fast_sample_times(sample_time_ms: float) -> None:
     r = compare.compare(SCENARIOS / "lesson.yaml", sample_time_ms / 1000.0)
     assert float(r["rls/oracle"]) <= 0.8 * 4.0  # type: ignore[arg-type]
+    assert r["bound_trips"] == 0
 
 
 def test_the_fast_scenarios_within_4_times_the_oracle(table: list[dict[str, object]]) -> None:

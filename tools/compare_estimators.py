@@ -49,6 +49,7 @@ sys.path.insert(0, str(ROOT))
 from drivectl.config import DriveConfig, Scenario, load_drive_config, load_scenario  # noqa: E402
 from drivectl.core.zoh import DiscretePlant, PhysicalRanges, discretize  # noqa: E402
 from drivectl.plant import PlantSchedule  # noqa: E402
+from drivectl.service.safety import FaultCode  # noqa: E402
 from drivectl.sim import SimResult, simulate  # noqa: E402
 
 # inertia kg m^2, viscous friction N m s/rad, torque constant N m per unit, load N m
@@ -65,6 +66,7 @@ class Oracle:
         self._k = 0
         self.a, self.b, self.d = plants[0]
         self.frozen = False
+        self.projected = False
 
     @property
     def theta(self) -> DiscretePlant:
@@ -164,6 +166,9 @@ def compare(path: Path, sample_time_s: float | None = None) -> dict[str, object]
         "param_rls": parameter_error(rls),
         "param_ng": parameter_error(ng),
         "pe": persistently_exciting(rls),
+        # samples rls spent on a bound-contact trip (FALLBACK, fault code 7): the motor lies
+        # inside every box here, so any is a false trip
+        "bound_trips": int(np.sum(rls.columns["fault_code"] == FaultCode.BOUND_CONTACT)),
     }
 
 

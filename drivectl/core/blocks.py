@@ -67,7 +67,7 @@ class BlockMeans:
     """``inner`` (an estimator of the block model, in the box ``block_box(box, m)`` or a
     finer one) fed with block means of ``m`` samples; (a, b, d) at Ts in ``box``."""
 
-    __slots__ = ("_us", "_ys", "a", "b", "box", "d", "inner", "m")
+    __slots__ = ("_clipped", "_us", "_ys", "a", "b", "box", "d", "inner", "m")
 
     def __init__(self, inner: Estimator, m: int, box: ParameterBox) -> None:
         if m < 2:
@@ -78,10 +78,18 @@ class BlockMeans:
         self._ys: list[float] = []  # y of the last two blocks (the first may be complete)
         self._us: list[float] = []  # the inputs after the first y of _ys
         self.a = self.b = self.d = 0.0
+        self._clipped = False
         self._sync()
 
     def _sync(self) -> None:
-        self.a, self.b, self.d = self.box.project(*from_block(self.inner.theta, self.m))
+        theta = from_block(self.inner.theta, self.m)
+        self.a, self.b, self.d = self.box.project(*theta)
+        self._clipped = not self.box.contains(*theta)
+
+    @property
+    def projected(self) -> bool:
+        """The block model's last step left its box, or its (a, b, d) lay outside ours."""
+        return self.inner.projected or self._clipped
 
     @property
     def frozen(self) -> bool:

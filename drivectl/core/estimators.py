@@ -34,6 +34,12 @@ class Estimator(Protocol):
     @property
     def theta(self) -> DiscretePlant: ...
 
+    @property
+    def projected(self) -> bool:
+        """Did the last step that adapted want to leave the box (its projection acted)?
+        What the supervisor's bound-contact monitor watches."""
+        ...
+
 
 class NormalizedGradient:
     """The lesson's normalized-gradient law with box projection and a dead zone.
@@ -46,7 +52,7 @@ class NormalizedGradient:
     |theta_true - theta|^2 by at least gamma (2 - gamma) eps^2 / m (noise-free).
     """
 
-    __slots__ = ("a", "b", "box", "d", "dead_zone", "frozen", "gain", "normalization")
+    __slots__ = ("a", "b", "box", "d", "dead_zone", "frozen", "gain", "normalization", "projected")
 
     def __init__(
         self,
@@ -70,6 +76,7 @@ class NormalizedGradient:
         self.box = box
         self.a, self.b, self.d = initial
         self.frozen = False
+        self.projected = False
 
     @property
     def theta(self) -> DiscretePlant:
@@ -77,6 +84,7 @@ class NormalizedGradient:
 
     def reset(self, theta: DiscretePlant) -> None:
         self.a, self.b, self.d = self.box.project(*theta)
+        self.projected = False  # set, not pushed there by the data
 
     def copy(self) -> NormalizedGradient:
         twin = NormalizedGradient(
@@ -101,6 +109,11 @@ class NormalizedGradient:
         a += step * y
         b += step * u
         d += step
+        self.projected = not (
+            box.a_min <= a <= box.a_max
+            and box.b_min <= b <= box.b_max
+            and box.d_min <= d <= box.d_max
+        )
         self.a = box.a_min if a < box.a_min else (box.a_max if a > box.a_max else a)
         self.b = box.b_min if b < box.b_min else (box.b_max if b > box.b_max else b)
         self.d = box.d_min if d < box.d_min else (box.d_max if d > box.d_max else d)

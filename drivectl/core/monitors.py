@@ -191,13 +191,34 @@ def _block_sums(ys: list[float], us: list[float]) -> tuple[float, ...]:
 
 
 class BoundContact:
-    """Is any estimate pinned at a face of the box (within ``tolerance``)?  An estimate is
-    pinned unless strictly between its two faces moved inwards by the tolerance."""
+    """Does the estimator want to leave the box?  More than ``share`` of the last ``n``
+    samples were at a face: the estimator's step was projected back into the box, or
+    (while a projection lies in the window) an estimate is within ``near`` of a face, in
+    the motor's terms (``_near_faces``).  A share, not a run of consecutive samples,
+    because an estimator that projects in its own metric (rls) leaves a face by a hair on
+    the samples between two projections while the data keep pushing it out, and at a
+    constant speed may sit by the face without a push; of the whole window, so that the
+    first projections after a start do not count as many.  ``pinned`` is the position
+    alone: on a face (within ``tolerance``), no model to trust however well it predicts at
+    one operating point."""
 
-    __slots__ = ("_faces", "box")
+    __slots__ = ("_faces", "_i", "_near", "_projected", "_true", "_window", "box", "limit")
 
-    def __init__(self, box: ParameterBox, tolerance: float = 1e-9) -> None:
+    def __init__(
+        self,
+        box: ParameterBox,
+        n: int,
+        share: float = 0.5,
+        near: float = 1e-3,
+        tolerance: float = 1e-9,
+    ) -> None:
         self.box = box
+        self._window = [0] * max(1, n)  # 0 clear, 1 near a face, 2 projected
+        self._i = 0
+        self._true = 0  # samples at a face in the window
+        self._projected = 0  # of which projected
+        self.limit = share * len(self._window)
+        self._near = _near_faces(box, near)
         self._faces = (
             box.a_min + tolerance,
             box.a_max - tolerance,
@@ -207,6 +228,49 @@ class BoundContact:
             box.d_max - tolerance,
         )
 
+    def add(self, projected: bool, a: float, b: float, d: float) -> bool:
+        """One sample: was the estimator's latest step projected, and where are its
+        estimates?  True: in contact."""
+        if projected:
+            mark = 2
+        elif self._projected > 0:
+            a_lo, a_hi, b_lo, b_hi, d_lo, d_hi = self._near
+            mark = 0 if a_lo < a < a_hi and b_lo < b < b_hi and d_lo < d < d_hi else 1
+        else:
+            mark = 0
+        window = self._window
+        i = self._i
+        old = window[i]
+        self._true += (mark > 0) - (old > 0)
+        self._projected += (mark == 2) - (old == 2)
+        window[i] = mark
+        i += 1
+        self._i = 0 if i == len(window) else i
+        return self._true > self.limit
+
+    @property
+    def share(self) -> float:
+        """Of the whole window (samples not yet seen count as clear)."""
+        return self._true / len(self._window)
+
     def pinned(self, a: float, b: float, d: float) -> bool:
         a_lo, a_hi, b_lo, b_hi, d_lo, d_hi = self._faces
         return not (a_lo < a < a_hi and b_lo < b < b_hi and d_lo < d < d_hi)
+
+
+def _near_faces(box: ParameterBox, near: float) -> tuple[float, float, float, float, float, float]:
+    """The inner faces of the band ``near`` wide along each face, in the motor's terms:
+    relative to B Ts / J = -ln a for a (a face at a = 0.999996 and a motor at 0.9998 are
+    40 times apart in friction, though 2e-4 of the box's width), relative to b (> 0), and
+    relative to the box's width for d (which crosses zero)."""
+    wa, wd = box.a_max - box.a_min, box.d_max - box.d_min
+    a_lo = box.a_min ** (1.0 - near) if box.a_min > 0.0 else box.a_min + near * wa
+    a_hi = box.a_max ** (1.0 + near) if 0.0 < box.a_max <= 1.0 else box.a_max - near * wa
+    return (
+        a_lo,
+        a_hi,
+        box.b_min * (1.0 + near),
+        box.b_max * (1.0 - near),
+        box.d_min + near * wd,
+        box.d_max - near * wd,
+    )

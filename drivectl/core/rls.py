@@ -109,6 +109,7 @@ class RecursiveLeastSquares:
         "dead_zone",
         "forgetting",
         "frozen",
+        "projected",
         "trace_max",
         "trace_min",
     )
@@ -157,6 +158,7 @@ class RecursiveLeastSquares:
         self._calm = HOLDOFF_SAMPLES  # samples since the last detected jump
         self.changes = 0  # plant jumps detected
         self.frozen = False
+        self.projected = False  # the last step's estimate lay outside the box
 
     @property
     def theta(self) -> DiscretePlant:
@@ -170,6 +172,7 @@ class RecursiveLeastSquares:
     def reset(self, theta: DiscretePlant) -> None:
         """New estimates (projected onto the box); the covariance as it was at the start."""
         self.a, self.b, self.d = self.box.project(*theta)
+        self.projected = False  # set, not pushed there by the data
         self._p = list(self._p0)
         self._alt = None
         self._backup = None
@@ -411,9 +414,11 @@ class RecursiveLeastSquares:
         if not (a - a == 0.0 and b - b == 0.0 and d - d == 0.0):
             return  # absurd inputs (the codec rejects them first): never NaN
         box = self.box
-        if not (box.a_min <= a <= box.a_max and box.b_min <= b <= box.b_max) or not (
+        outside = not (box.a_min <= a <= box.a_max and box.b_min <= b <= box.b_max) or not (
             box.d_min <= d <= box.d_max
-        ):
+        )
+        self.projected = outside
+        if outside:
             a, b, d = self._project(a, b, d)
         self.a = box.a_min if a < box.a_min else (box.a_max if a > box.a_max else a)
         self.b = box.b_min if b < box.b_min else (box.b_max if b > box.b_max else b)
@@ -459,6 +464,7 @@ class RecursiveLeastSquares:
 
     def _adopt(self, other: RecursiveLeastSquares) -> None:
         self.a, self.b, self.d = other.a, other.b, other.d
+        self.projected = other.projected
         self._p = other._p
         self._alt = None
 

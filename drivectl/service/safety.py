@@ -68,10 +68,10 @@ class Safety:
         self.residual = WindowedRms(samples(cfg.residual_window_s))
         self.saturation = WindowedShare(samples(cfg.saturation_window_s))
         self.excitation = Excitation(samples(cfg.excitation_window_s))
-        self.bound = BoundContact(drive.estimator.bounds)
-        self._bound_limit = samples(cfg.bound_contact_s)
+        self._bound_samples = samples(cfg.bound_contact_s)
+        self._box = drive.estimator.bounds
+        self.bound = self._new_bound()
         self._trust_limit = samples(cfg.trust_time_s)
-        self._pinned = 0
         self._good = 0
         theta = loop.estimator.theta
         self.trusted = (theta.a, theta.b, theta.d)  # the last estimates the monitors trusted
@@ -95,6 +95,7 @@ class Safety:
         self._half_threshold = 0.5 * cfg.residual_threshold_rad_s
         self._overspeed_rad_s = cfg.max_speed_rad_s * (1.0 + cfg.overspeed_margin)
         self.shadow_residual = WindowedRms(self._window)  # the background learner's
+        self.shadow_bound = self._new_bound()
         self._shadow_good = 0
         self.adaptation_blocked = False  # the configured model is known wrong: no ADAPTIVE
         self.events: list[str] = []
@@ -243,15 +244,14 @@ class Safety:
         self.min_eigenvalue = self.excitation.add(y, applied)
         if residual.full and rms > cfg.residual_threshold_rad_s:
             flags = _RESIDUAL
-        pinned = self.bound.pinned(a_hat, b_hat, d_hat)
-        if pinned:
-            self._pinned += 1
-            if self._pinned > self._bound_limit:
-                flags |= _BOUND_CONTACT
-        else:
-            self._pinned = 0
         share = self.saturation.add(saturated)
         if state_before is _ADAPTIVE:
+            bound = self.bound
+            if bound.add(self.loop.estimator.projected, a_hat, b_hat, d_hat):
+                flags |= _BOUND_CONTACT
+            # estimates the projection touched lately, or on a face: no model to fall back
+            # on, however well they predict at one operating point
+            pinned = bound.share > 0.0 or bound.pinned(a_hat, b_hat, d_hat)
             est = self.loop.estimator
             frozen = share > cfg.saturation_share
             if frozen:
@@ -269,19 +269,21 @@ class Safety:
                 else:
                     self._since_outlier += 1
                     if self._since_outlier >= self._window and rms < half and not pinned:
-                        # (estimates on a face of the box are no model to fall back on,
-                        # however well they predict at one operating point)
                         self.trusted = (a_hat, b_hat, d_hat)
                         self._u_good = self._u_prev_sent
         elif state_before is _FALLBACK:
             half = self._half_threshold
             good = residual.full and rms < half
+            pinned = self.bound.pinned(a_hat, b_hat, d_hat)  # (frozen: the trusted estimates)
             self._good = self._good + 1 if good and not pinned else 0
             shadow = self.loop.shadow
             if shadow is not None:  # the background learner: its own residual window
                 learner = self.shadow_residual
                 s_rms = learner.add(self.loop.shadow_eps)
-                s_pinned = self.bound.pinned(shadow.a, shadow.b, shadow.d)
+                s_bound = self.shadow_bound
+                s_pinned = s_bound.add(shadow.projected, shadow.a, shadow.b, shadow.d)
+                s_pinned = s_pinned or s_bound.share > 0.0
+                s_pinned = s_pinned or s_bound.pinned(shadow.a, shadow.b, shadow.d)
                 s_good = learner.full and s_rms < half and not s_pinned
                 self._shadow_good = self._shadow_good + 1 if s_good else 0
             if self.adaptation_blocked:
@@ -309,6 +311,7 @@ class Safety:
                 learner.frozen = False
                 self.loop.shadow = learner
                 self.shadow_residual = WindowedRms(self._window)
+                self.shadow_bound = self._new_bound()
                 self._shadow_good = 0
 
     def _leave_fallback(self, theta: DiscretePlant | None) -> None:
@@ -320,11 +323,15 @@ class Safety:
                 # its predictions earned the trust: its residual window is the loop's now
                 self.residual = self.shadow_residual
                 self.shadow_residual = WindowedRms(self._window)
+                self.bound = self.shadow_bound
+                self.shadow_bound = self._new_bound()
                 self.trusted = (theta.a, theta.b, theta.d)
                 self.events.append(
                     f"supervisor: adaptive again with the estimates learnt in fallback "
                     f"a {theta.a:.5g} b {theta.b:.5g} d {theta.d:.5g}"
                 )
+            else:
+                self.bound = self._new_bound()  # the frozen estimates' window is long past
             est.frozen = False
 
     def _begin_stop(self, y: float) -> None:
@@ -334,6 +341,9 @@ class Safety:
         self._stop_since_s = 0.0
         self.pi.gains = self._gains()
         self.pi.bumpless(self._u_prev_sent, y, y)
+
+    def _new_bound(self) -> BoundContact:
+        return BoundContact(self._box, self._bound_samples)
 
     def _gains(self) -> PiGains:
         cfg = self.cfg

@@ -22,6 +22,7 @@ class Recorder:
     def __init__(self, theta: DiscretePlant) -> None:
         self._theta = theta
         self.frozen = False
+        self.projected = False
         self.calls: list[tuple[float, float, float]] = []
 
     @property

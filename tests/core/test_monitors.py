@@ -14,6 +14,7 @@ from drivectl.core.monitors import (
     WindowedShare,
     smallest_eigenvalue_3x3,
 )
+from drivectl.core.zoh import ParameterBox
 
 
 def test_windowed_rms_forgets_old_values() -> None:
@@ -98,11 +99,58 @@ def test_excitation_matrix_covers_the_last_whole_blocks_and_the_partial_one(
     assert e.matrix() == pytest.approx(expected, rel=1e-9, abs=1e-6)
 
 
-def test_bound_contact_is_a_face_within_the_tolerance() -> None:
+def test_bound_contact_pinned_is_a_face_within_the_tolerance() -> None:
     from drivectl.core.monitors import BoundContact
     from drivectl.core.zoh import ParameterBox
 
-    contact = BoundContact(ParameterBox(0.0, 1.0, 0.05, 1.5, -1.5, 1.5), tolerance=1e-6)
+    contact = BoundContact(ParameterBox(0.0, 1.0, 0.05, 1.5, -1.5, 1.5), 10, tolerance=1e-6)
     assert not contact.pinned(0.5, 0.4, 0.0)
     assert contact.pinned(1.0, 0.4, 0.0) and contact.pinned(0.5, 0.05 + 5e-7, 0.0)
     assert contact.pinned(0.5, 0.4, -1.5) and not contact.pinned(0.5, 0.4, -1.5 + 2e-6)
+
+
+BOX = ParameterBox(0.5, 0.999, 0.05, 1.5, -1.5, 1.5)
+
+
+def test_bound_contact_trips_past_half_of_the_whole_window() -> None:
+    from drivectl.core.monitors import BoundContact
+
+    contact = BoundContact(BOX, 10)
+    inside = (0.9, 0.4, 0.0)
+    # projected from the start: the samples not yet seen count as clear
+    assert [contact.add(True, *inside) for _ in range(6)] == [False] * 5 + [True]
+    # alternating (rls leaving a face by a hair between two projections): in contact
+    contact = BoundContact(BOX, 10)
+    flags = [contact.add(k % 2 == 0, BOX.a_max - 1e-7, 0.4, 0.0) for k in range(20)]
+    assert flags[-1] and contact.share == 1.0  # the samples between count as at the face
+    # far inside between the projections: half of the window, not more
+    contact = BoundContact(BOX, 10)
+    flags = [contact.add(k % 2 == 0, *inside) for k in range(20)]
+    assert not any(flags) and contact.share == 0.5
+
+
+def test_bound_contact_counts_the_face_only_while_a_projection_is_in_the_window() -> None:
+    from drivectl.core.monitors import BoundContact
+
+    contact = BoundContact(BOX, 10)
+    by_the_face = (0.9, BOX.b_min * 1.0005, 0.0)  # 0.05 % of b from its face
+    assert not any(contact.add(False, *by_the_face) for _ in range(30))  # a motor near b_min
+    assert contact.share == 0.0
+    contact.add(True, *by_the_face)
+    assert [contact.add(False, *by_the_face) for _ in range(5)][-1]  # 6 of 10
+    flags = [contact.add(False, *by_the_face) for _ in range(20)]
+    assert not flags[-1] and contact.share == 0.0  # the projection has left the window
+
+
+def test_bound_contact_near_a_is_in_terms_of_friction() -> None:
+    from drivectl.core.monitors import BoundContact
+
+    wide = ParameterBox(4.5e-5, 0.999996, 0.001, 20.0, -10.0, 10.0)  # a WIDE box at 10 ms
+    contact = BoundContact(wide, 4)
+    contact.add(True, 0.5, 1.0, 0.0)
+    # the near-integrator's a = 0.99983 is 2e-4 of the box's width from a_max, but its
+    # friction B Ts / J = 1.7e-4 is 40 times the face's 4e-6: not near
+    assert not [contact.add(False, 0.99983, 1.0, 0.0) for _ in range(3)][-1]
+    contact = BoundContact(wide, 4)
+    contact.add(True, 0.5, 1.0, 0.0)
+    assert [contact.add(False, 0.999996 - 1e-9, 1.0, 0.0) for _ in range(3)][-1]
