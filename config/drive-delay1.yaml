@@ -10,14 +10,17 @@ estimator:
                                # normalized_gradient: no adaptation while |prediction error| <= this
   gain: 0.55                   # normalized_gradient only: gamma, 0 < gamma < 2
   normalization: 1.0           # normalized_gradient only: delta > 0
-  initial: {a: 0.80, b: 0.35, d: 0.0}
-  bounds: {a: [0.0, 0.9995], b: [0.05, 1.50], d: [-1.50, 1.50]}
-  # Instead of bounds, physical ranges (SI units) give the box of every ZOH (a, b, d):
-  # physical_bounds:
-  #   inertia: [0.01, 0.05]          # kg*m^2
-  #   viscous_friction: [0.02, 0.2]  # N*m*s/rad
-  #   torque_constant: [0.2, 0.8]    # N*m per command unit
-  #   load_torque: [-0.3, 0.3]       # N*m
+  # The motor's prior ranges (SI units; only ratios to the inertia matter): drivectl maps
+  # them to the (a, b, d) box at whatever sample_time says (README, "The drive config").
+  # These are broad (every motor of config/scenarios/): narrow them to your motor's
+  # datasheet values and tolerances.
+  physical_bounds:
+    inertia: [0.001, 0.5]            # kg*m^2, motor and load
+    viscous_friction: [0.0002, 1.0]  # N*m*s/rad
+    torque_constant: [0.05, 2.0]     # N*m per command unit
+    load_torque: [-1.0, 1.0]         # N*m
+  initial: {inertia: 0.02, viscous_friction: 0.08, torque_constant: 0.5, load_torque: 0.0}
+  # period: 0.01               # s, rls: regress on means of blocks this long at faster sampling
 control:
   torque_limit: 5.0            # command saturates at +-torque_limit
   input_delay_samples: 1       # n: u[k] first acts over [t_k+n, t_k+n+1)

@@ -31,12 +31,16 @@ def _progress_bar(k: int, n: int) -> None:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
-    from drivectl.config import load_drive_config, load_scenario
+    from drivectl.config import bounds_note, load_drive_config, load_scenario
     from drivectl.output import format_summary, write_outputs
-    from drivectl.sim import simulate
+    from drivectl.sim import check_compatible, simulate
 
     scenario = load_scenario(args.scenario)
     drive = load_drive_config(args.config)
+    check_compatible(scenario, drive)  # (a bad input is one line, before any note)
+    note = bounds_note(drive)
+    if note is not None:
+        print(note, file=sys.stderr)
     show_progress = sys.stderr.isatty() and scenario.samples >= 50_000
     result = simulate(
         scenario, drive, seed=args.seed, progress=_progress_bar if show_progress else None

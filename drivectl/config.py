@@ -7,7 +7,7 @@ with one line: ``<file>: <key path>: expected <what>, got <what>``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import yaml
@@ -16,7 +16,14 @@ from drivectl.config_reference import reference_profile
 from drivectl.config_schema import Node
 from drivectl.config_service import SERVICE_KEYS, ServiceConfig, parse_service
 from drivectl.core.reference import ReferenceProfile
-from drivectl.core.zoh import DiscretePlant, ParameterBox, PhysicalRanges, discretize
+from drivectl.core.zoh import (
+    DiscretePlant,
+    ParameterBox,
+    PhysicalRanges,
+    discretize,
+    implied_motor,
+    resample,
+)
 from drivectl.errors import ConfigError
 from drivectl.plant import MotorSegment
 
@@ -63,6 +70,37 @@ class DriveConfig:
     estimator: EstimatorConfig
     control: ControlConfig
     service: ServiceConfig = field(default_factory=ServiceConfig)
+
+
+def bounds_note(drive: DriveConfig) -> str | None:
+    """For a config with (a, b, d) bounds: for which sample time they hold and the motor they
+    describe there (one line, said once at start); None with physical_bounds."""
+    if drive.estimator.physical is not None:
+        return None
+    ts = drive.sample_time_s
+    return (
+        f"note: {drive.source}: estimator.bounds are (a, b, d) for sample_time {ts:g} s only, "
+        f"a motor with {implied_motor(drive.estimator.bounds, ts)}; at another sample_time "
+        "the same numbers describe another motor (physical_bounds follow it)"
+    )
+
+
+def at_sample_time(drive: DriveConfig, sample_time_s: float) -> DriveConfig:
+    """The same controller at another sample time: the box from the motor's ranges at that
+    sample time, the initial estimate the same motor's (a config with ``physical_bounds``;
+    (a, b, d) bounds hold for one sample time only)."""
+    est = drive.estimator
+    if est.physical is None:
+        raise ConfigError(
+            drive.source,
+            "estimator.physical_bounds",
+            f"physical_bounds, to run at sample_time {sample_time_s!r}",
+            "bounds as (a, b, d), which hold for one sample time only",
+        )
+    box = est.physical.box(sample_time_s)
+    initial = box.project(*resample(est.initial, drive.sample_time_s, sample_time_s))
+    estimator = replace(est, bounds=box, initial=initial)
+    return replace(drive, sample_time_s=sample_time_s, estimator=estimator)
 
 
 @dataclass(frozen=True, slots=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -9,11 +10,19 @@ from pathlib import Path
 import pytest
 
 from drivectl.cli import main
-from drivectl.config import load_drive_config, load_scenario
+from drivectl.config import (
+    MAX_BLOCK_SAMPLES,
+    at_sample_time,
+    bounds_note,
+    load_drive_config,
+    load_scenario,
+)
+from drivectl.core.zoh import discretize
 from drivectl.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
-DRIVE = (ROOT / "config/drive.yaml").read_text()
+DRIVE_ABD = ROOT / "tests/data/lesson-drive.yaml"  # estimator.bounds as (a, b, d)
+DRIVE = DRIVE_ABD.read_text()
 LESSON = (ROOT / "config/scenarios/lesson.yaml").read_text()
 
 DRIVE_CASES = [
@@ -115,7 +124,7 @@ DRIVE_CASES = [
     (
         "initial: {a: 0.80, b: 0.35, d: 0.0}",
         "initial: {a: 0.80, b: 0.35, d: 0.0",
-        "line 13, column 9: expected valid YAML, got a syntax error: "
+        "line 17, column 9: expected valid YAML, got a syntax error: "
         "expected ',' or '}', but got ':'",
     ),
     (
@@ -348,3 +357,99 @@ def test_rls_needs_no_gain_and_normalized_gradient_does(tmp_path: Path) -> None:
     path.write_text(rls.replace("kind: rls ", "kind: normalized_gradient ", 1))
     with pytest.raises(ConfigError, match=r"gain \(kind normalized_gradient needs it\)"):
         load_drive_config(path)
+
+
+SHIPPED = (ROOT / "config/drive.yaml").read_text()
+
+
+def _shipped_with(tmp_path: Path, old: str, new: str) -> Path:
+    assert old in SHIPPED
+    path = tmp_path / "drive.yaml"
+    text = SHIPPED.replace(old, new, 1).replace(
+        "dbc: drivectl.dbc ", f"dbc: {ROOT}/config/drivectl.dbc "
+    )
+    path.write_text(text)
+    return path
+
+
+def test_shipped_configs_give_physical_bounds_and_a_physical_initial() -> None:
+    for name in ("drive.yaml", "drive-delay1.yaml"):
+        drive = load_drive_config(ROOT / "config" / name)
+        est = drive.estimator
+        assert est.physical is not None
+        assert est.bounds == est.physical.box(drive.sample_time_s)
+        # the initial motor of the file, discretized at its sample time
+        assert est.initial == pytest.approx(tuple(discretize(0.02, 0.08, 0.5, 0.0, 0.02)))
+        assert bounds_note(drive) is None
+
+
+def test_without_an_initial_the_middle_of_the_ranges(tmp_path: Path) -> None:
+    line = "  initial: {inertia: 0.02, viscous_friction: 0.08, torque_constant: 0.5, "
+    line += "load_torque: 0.0}\n"
+    drive = load_drive_config(_shipped_with(tmp_path, line, ""))
+    j, bf, kt, tl = math.sqrt(0.001 * 0.5), 0.5 * (0.0002 + 1.0), math.sqrt(0.05 * 2.0), 0.0
+    assert drive.estimator.initial == pytest.approx(tuple(discretize(j, bf, kt, tl, 0.02)))
+
+
+def test_an_initial_motor_outside_the_ranges_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # (only ratios to the inertia count: Kt/J 5000 against at most 2.0 / 0.001)
+    bad = _shipped_with(
+        tmp_path,
+        "torque_constant: 0.5, load_torque: 0.0}",
+        "torque_constant: 100, load_torque: 0.0}",
+    )
+    code, err = _run(
+        ["sim", str(ROOT / "config/scenarios/lesson.yaml"), "--config", str(bad)], capsys
+    )
+    assert code == 2
+    assert err.startswith(f"{bad}: estimator.initial: expected a motor inside the bounds, got ")
+
+
+def test_bounds_as_abd_need_an_initial(tmp_path: Path) -> None:
+    path = tmp_path / "drive.yaml"
+    path.write_text(DRIVE.replace("  initial: {a: 0.80, b: 0.35, d: 0.0}\n", ""))
+    with pytest.raises(ConfigError, match=r"estimator\.initial: expected a value \(required"):
+        load_drive_config(path)
+
+
+def test_the_estimator_period_sets_the_block_length() -> None:
+    est = load_drive_config(ROOT / "config/drive.yaml").estimator
+    assert est.period_s == 0.01
+    # the fewest samples that last 10 ms, at most MAX_BLOCK_SAMPLES: 1 from 10 ms up
+    blocks = {ts: est.block_samples(ts) for ts in (0.001, 0.002, 0.005, 0.01, 0.02)}
+    assert blocks == {0.001: MAX_BLOCK_SAMPLES, 0.002: 5, 0.005: 2, 0.01: 1, 0.02: 1}
+    assert MAX_BLOCK_SAMPLES == 6
+
+
+def test_abd_bounds_say_which_sample_time_they_hold_for(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    drive = load_drive_config(DRIVE_ABD)
+    note = bounds_note(drive)
+    assert note is not None and "for sample_time 0.02 s only" in note
+    assert (
+        main(
+            [
+                "sim",
+                str(ROOT / "config/scenarios/lesson.yaml"),
+                "--config",
+                str(DRIVE_ABD),
+                "--json",
+            ]
+        )
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert err == note + "\n"  # once, on stderr (stdout is the JSON)
+    with pytest.raises(ConfigError, match=r"physical_bounds, to run at sample_time 0\.001"):
+        at_sample_time(drive, 0.001)
+
+
+def test_a_config_at_another_sample_time_keeps_its_motor() -> None:
+    drive = load_drive_config(ROOT / "config/drive.yaml")
+    fast = at_sample_time(drive, 0.001)
+    assert fast.sample_time_s == 0.001
+    assert fast.estimator.bounds == fast.estimator.physical.box(0.001)  # type: ignore[union-attr]
+    assert fast.estimator.initial == pytest.approx(tuple(discretize(0.02, 0.08, 0.5, 0.0, 0.001)))

@@ -19,16 +19,16 @@ import compare_estimators as compare  # noqa: E402  (its drive config for each s
 
 LESSON = str(ROOT / "config/scenarios/lesson.yaml")
 DRIVE = str(ROOT / "config/drive.yaml")  # estimator.kind: rls
-RLS_LESSON_RMS = 0.012713  # the lesson scenario with the shipped config (README, make demo)
+LESSON_DRIVE = str(ROOT / "tests/data/lesson-drive.yaml")  # the lesson's own box
+RLS_LESSON_RMS = 0.012911  # the lesson scenario with the shipped config (README, make demo)
 LESSON_RMS = 0.09173  # ... with the lesson's law: the replica of its case study
 
 
 def lessons_law(tmp_path: Path) -> str:
-    """The shipped config with the lesson's law (estimator.kind: normalized_gradient)."""
-    text = Path(DRIVE).read_text()
+    """The lesson's own config with the lesson's law (estimator.kind: normalized_gradient)."""
+    text = Path(LESSON_DRIVE).read_text()
     assert text.count("kind: rls ") == 1
-    assert text.count("dbc: drivectl.dbc ") == 1
-    text = text.replace("dbc: drivectl.dbc ", f"dbc: {ROOT / 'config/drivectl.dbc'} ")
+    text = text.replace("dbc: ../../config/drivectl.dbc", f"dbc: {ROOT / 'config/drivectl.dbc'}")
     path = tmp_path / "drive-lesson.yaml"
     path.write_text(text.replace("kind: rls ", "kind: normalized_gradient "))
     return str(path)

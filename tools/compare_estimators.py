@@ -11,9 +11,8 @@ drive) three times, with nothing but the estimator changed:
   predictor), the reference previewed as the loop previews it.
 
 The drive config is ``config/drive.yaml`` (``drive-delay1.yaml`` for a scenario with
-``input_delay_samples: 1``); for a scenario whose sample time differs, or whose motor
-lies outside that box, the sample time is the scenario's and the estimator's box is
-the one of wide physical ranges (``WIDE``) at that sample time.
+``input_delay_samples: 1``), at the scenario's sample time (its physical_bounds give the
+box there).
 
 Columns: the RMS tracking error of each (velocity - reference model, after the
 scenario's settle time), rls / normalized_gradient, rls / oracle, the final parameter
@@ -46,15 +45,18 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from drivectl.config import DriveConfig, Scenario, load_drive_config, load_scenario  # noqa: E402
-from drivectl.core.zoh import DiscretePlant, PhysicalRanges, discretize  # noqa: E402
+from drivectl.config import (  # noqa: E402
+    DriveConfig,
+    Scenario,
+    at_sample_time,
+    load_drive_config,
+    load_scenario,
+)
+from drivectl.core.zoh import DiscretePlant  # noqa: E402
 from drivectl.plant import PlantSchedule  # noqa: E402
 from drivectl.service.safety import FaultCode  # noqa: E402
 from drivectl.sim import SimResult, simulate  # noqa: E402
 
-# inertia kg m^2, viscous friction N m s/rad, torque constant N m per unit, load N m
-WIDE = ((0.001, 0.5), (0.0002, 1.0), (0.05, 2.0), (-1.0, 1.0))
-MID = (0.02, 0.08, 0.5, 0.0)  # the initial estimate's motor where the box is WIDE
 PE_EIGENVALUE = 0.05  # (rad/s)^2 and the like: one second of the window's information
 
 
@@ -105,20 +107,19 @@ def true_plants(scenario: Scenario) -> list[DiscretePlant]:
 
 
 def drive_for(scenario: Scenario, plants: list[DiscretePlant]) -> tuple[DriveConfig, str]:
+    """The shipped drive config for the scenario, at the scenario's sample time."""
     name = "drive.yaml" if scenario.plant.input_delay_samples == 0 else "drive-delay1.yaml"
     drive = load_drive_config(ROOT / "config" / name)
+    if not math.isclose(drive.sample_time_s, scenario.sample_time_s, rel_tol=1e-9):
+        drive = at_sample_time(drive, scenario.sample_time_s)
     box = drive.estimator.bounds
-    same_ts = math.isclose(drive.sample_time_s, scenario.sample_time_s, rel_tol=1e-9)
-    if same_ts and all(box.contains(*p) for p in plants):
-        return drive, name
-    ts = scenario.sample_time_s
-    physical = PhysicalRanges(*WIDE)
-    wide = physical.box(ts)
-    initial = wide.project(*discretize(*MID, ts))
-    estimator = dataclasses.replace(
-        drive.estimator, bounds=wide, initial=DiscretePlant(*initial), physical=physical
-    )
-    return dataclasses.replace(drive, sample_time_s=ts, estimator=estimator), f"{name}, WIDE box"
+    outside = [k for k, p in enumerate(plants) if not box.contains(*p)]
+    if outside:
+        raise SystemExit(
+            f"{scenario.source}: its motor at sample {outside[0]} lies outside the "
+            f"physical_bounds of config/{name}"
+        )
+    return drive, name
 
 
 def with_kind(drive: DriveConfig, kind: str) -> DriveConfig:

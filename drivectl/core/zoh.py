@@ -119,6 +119,21 @@ class PhysicalRanges:
         )
 
 
+def resample(theta: DiscretePlant, from_s: float, to_s: float) -> DiscretePlant:
+    """The same motor's (a, b, d) at another sample time (exact for the ZOH model: a is
+    exp(-B Ts / J), b and d are their continuous gains times (1 - a))."""
+    a, b, d = theta
+    if not (from_s > 0.0 and to_s > 0.0):
+        raise ValueError(f"sample times must be > 0 s, got {from_s!r} and {to_s!r}")
+    if a <= 0.0:
+        raise ValueError(f"a must be > 0 to resample, got {a!r}")
+    r = to_s / from_s
+    a_to = a**r
+    # (1 - a^r) / (1 - a), r at a = 1
+    scale = r if abs(1.0 - a) < 1e-12 else (1.0 - a_to) / (1.0 - a)
+    return DiscretePlant(a_to, b * scale, d * scale)
+
+
 def implied_motor(box: ParameterBox, sample_time_s: float) -> str:
     """What a box of (a, b, d) means at one sample time, as the continuous motor's ratios
     (only ratios to the inertia are identifiable): B/J in 1/s from a, Kt/J in rad/s^2 per

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 from drivectl import build_kind
 from drivectl.build import make_profile
-from drivectl.config import DriveConfig
+from drivectl.config import DriveConfig, bounds_note
 from drivectl.service.controller import Controller
 from drivectl.service.latency import LatencyWindow
 from drivectl.service.reference_source import make_reference
@@ -89,6 +89,9 @@ class Daemon:
             self.drive.control.input_delay_samples,
             build_kind(),
         )
+        note = bounds_note(self.drive)
+        if note is not None:
+            log.info("%s", note)
         gc.collect()
         gc.freeze()
         gc.disable()

@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from drivectl.core.zoh import box_from_physical_ranges, discretize
 
@@ -79,3 +81,35 @@ def test_box_from_ranges_contains_a_dense_grid(
     # and the box is tight: its faces are reached by the grid (which includes the corners)
     assert (box.a_min, box.b_min, box.d_min) == pytest.approx(tuple(points.min(axis=0)))
     assert (box.a_max, box.b_max, box.d_max) == pytest.approx(tuple(points.max(axis=0)))
+
+
+@given(
+    st.floats(0.001, 0.5),
+    st.floats(0.0, 1.0),
+    st.floats(0.05, 2.0),
+    st.floats(-1.0, 1.0),
+    st.floats(0.0005, 0.05),
+    st.floats(0.0005, 0.05),
+)
+def test_resample_is_the_same_motor_at_another_sample_time(
+    j: float, bf: float, kt: float, tl: float, t1: float, t2: float
+) -> None:
+    from drivectl.core.zoh import resample
+
+    got = resample(discretize(j, bf, kt, tl, t1), t1, t2)
+    want = discretize(j, bf, kt, tl, t2)
+    assert got.a == pytest.approx(want.a, rel=1e-9)
+    assert got.b == pytest.approx(want.b, rel=1e-6)
+    assert got.d == pytest.approx(want.d, rel=1e-6, abs=1e-12)
+
+
+def test_implied_motor_says_what_a_box_means_at_its_sample_time() -> None:
+    from drivectl.core.zoh import PhysicalRanges, implied_motor
+
+    ranges = PhysicalRanges((0.01, 0.05), (0.02, 0.2), (0.2, 0.8), (-0.3, 0.3))
+    text = implied_motor(ranges.box(0.02), 0.02)
+    # B/J from 0.02/0.05 = 0.4 to 0.2/0.01 = 20 1/s; Kt/J and load/J span at least the
+    # ranges' own ratios (4 to 80, -30 to 30), wider where B/J and Kt/J mix at the corners
+    assert text.startswith("B/J 0.4 to 20 1/s, Kt/J ")
+    lo, hi = (float(x) for x in text.split("Kt/J ")[1].split(" rad/s^2")[0].split(" to "))
+    assert lo <= 4.0 and hi >= 80.0
