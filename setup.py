@@ -37,6 +37,7 @@ NATIVE_MODULES = [
     "drivectl/service/safety.py",
     "drivectl/service/telemetry.py",
     "drivectl/sim.py",
+    "drivectl/sim_record.py",
     "drivectl/transport.py",
 ]
 

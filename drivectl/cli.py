@@ -32,7 +32,7 @@ def _progress_bar(k: int, n: int) -> None:
 
 def cmd_sim(args: argparse.Namespace) -> int:
     from drivectl.config import bounds_note, load_drive_config, load_scenario
-    from drivectl.output import format_summary, write_outputs
+    from drivectl.output import format_summary, samples_path, write_outputs
     from drivectl.sim import check_compatible, simulate
 
     scenario = load_scenario(args.scenario)
@@ -43,7 +43,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
         print(note, file=sys.stderr)
     show_progress = sys.stderr.isatty() and scenario.samples >= 50_000
     result = simulate(
-        scenario, drive, seed=args.seed, progress=_progress_bar if show_progress else None
+        scenario,
+        drive,
+        seed=args.seed,
+        progress=_progress_bar if show_progress else None,
+        keep="plot",  # the summary over every sample, memory bounded whatever the length
+        csv_path=samples_path(Path(args.out)) if args.out else None,
     )
     written = write_outputs(result, Path(args.out)) if args.out else []
     if args.json:
@@ -57,6 +62,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 def _with_service(drive: DriveConfig, **changes: Any) -> DriveConfig:
     return dataclasses.replace(drive, service=dataclasses.replace(drive.service, **changes))
+
+
+# bench mode's drive and daemon share one interpreter: a thread may wait for the other
+# longer than the 3 ms of a 3-period command watchdog at 1 kHz (measured: trips within 30 s
+# at 5 and 10 ms, none at 20 ms); a drive of its own (drivectl emulate) keeps 3 periods
+BENCH_WATCHDOG_S = 0.02
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -80,6 +91,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.emulate)
     check_compatible(scenario, drive)
+    # two threads share the interpreter: by default one may hold it 5 ms at a time, longer
+    # than the drive's command watchdog (3 periods) at 1 kHz; hand it over within 1/20 period
+    sys.setswitchinterval(min(sys.getswitchinterval(), drive.sample_time_s / 20.0))
     channel = unique_virtual_channel("drivectl-bench")
     drive = _with_service(drive, can={"interface": "virtual", "channel": channel})
     profile = make_profile(drive.service.wire, drive.source)
@@ -88,7 +102,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         thread = threading.Thread(
             target=run_emulator,
             args=(scenario, bus, profile),
-            kwargs={"stop": stop, "duration_s": args.duration, "start_enabled": False},
+            kwargs={
+                "stop": stop,
+                "duration_s": args.duration,
+                "start_enabled": False,
+                "watchdog_samples": max(3, round(BENCH_WATCHDOG_S / drive.sample_time_s)),
+            },
             daemon=True,
         )
         thread.start()

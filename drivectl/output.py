@@ -6,21 +6,19 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from drivectl.sim import COLUMNS, SimResult
+from drivectl.sim import SimResult
 
 
-def write_csv(columns: dict[str, np.ndarray], path: Path) -> None:
-    table = np.column_stack([columns[name] for name in COLUMNS])
-    np.savetxt(path, table, delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.10g")
+def samples_path(out_dir: Path) -> Path:
+    """Where ``simulate(..., csv_path=)`` streams the rows (made here with its folder)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return out_dir / "samples.csv"
 
 
 def write_outputs(result: SimResult, out_dir: Path) -> list[Path]:
-    """samples.csv, summary.json and, if matplotlib is installed, the plots."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = [out_dir / "samples.csv", out_dir / "summary.json"]
-    write_csv(result.columns, written[0])
+    """summary.json and, if matplotlib is installed, the plots (from ``result.columns``: the
+    run's rows or the bounded copy of a long run's); beside the streamed samples.csv."""
+    written = [samples_path(out_dir), out_dir / "summary.json"]
     written[1].write_text(json.dumps(result.summary, indent=2) + "\n", encoding="utf-8")
     try:
         from drivectl.plots import write_plots

@@ -13,6 +13,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,36 +21,12 @@ import numpy as np
 from drivectl.build import make_profile
 from drivectl.config import DriveConfig, Scenario
 from drivectl.core.estimators import Estimator
-from drivectl.core.loop import StepResult
-from drivectl.emulator.drive import DriveEmulator
+from drivectl.emulator.drive import DriveEmulator, Truth
 from drivectl.errors import ConfigError
-from drivectl.service.controller import Controller
+from drivectl.service.controller import Controller, Sample
 from drivectl.service.reference_source import ProfileReference
+from drivectl.sim_record import RunRecord
 from drivectl.transport import Transport, unique_virtual_channel
-
-COLUMNS = (
-    "time_s",
-    "reference",
-    "velocity",
-    "velocity_measured",
-    "reference_model",
-    "control",
-    "applied_control",
-    "a_hat",
-    "b_hat",
-    "d_hat",
-    "a_true",
-    "b_true",
-    "d_true",
-    "prediction_error",
-    "saturated",
-    "adapted",
-    "state",
-    "fault_code",
-    "monitors",
-    "excitation",
-    "law_command",
-)
 
 Progress = Callable[[int, int], None]
 
@@ -99,8 +76,12 @@ def simulate(
     progress: Progress | None = None,
     latch: str | None = None,
     estimator: Estimator | None = None,
+    keep: str = "all",
+    csv_path: Path | None = None,
 ) -> SimResult:
-    """``estimator``: instead of the drive config's (the oracle of tools/compare_estimators.py)."""
+    """``estimator``: instead of the drive config's (the oracle of tools/compare_estimators.py).
+    ``keep="plot"``: ``columns`` holds a bounded copy for the plots (the summary is over every
+    sample either way); ``csv_path``: every row written there as it comes."""
     check_compatible(scenario, drive)
     drive = with_scenario_estimate(scenario, drive)
     seed = scenario.seed if seed is None else seed
@@ -114,120 +95,100 @@ def simulate(
     channel = unique_virtual_channel()
     ctl_bus = Transport.virtual(channel, [ctl_profile.feedback_id, ctl_profile.setpoint_id])
     emu_bus = Transport.virtual(channel, [emu_profile.command_id])
+    record = RunRecord(scenario, keep, csv_path)
     tick = max(1, n_samples // 100)
-    rows: list[int] = []  # the controller's row for each sample k, or -1 (no frame reached it)
-    # the supervisor's state and fault code after each sample k (frame or not: a feedback
-    # timeout changes them in tick(), between frames)
-    states: list[tuple[int, int]] = []
-    n_rows = 0
+    safety = controller.safety
     try:
         for k in range(n_samples + 1):
             t = k * ts
             feedback = emulator.feedback()
             if feedback is not None:
                 emu_bus.send(*feedback)
+            sample: Sample | None = None  # the controller's, or none (no frame reached it)
             while (frame := ctl_bus.recv(0.0)) is not None:
-                for can_id, data in controller.on_frame(frame.can_id, frame.data, t):
+                out, made = controller.on_frame(frame.can_id, frame.data, t)
+                if made is not None:
+                    sample = made
+                for can_id, data in out:
                     ctl_bus.send(can_id, data)
             for can_id, data in controller.tick(t):
                 ctl_bus.send(can_id, data)
-            rows.append(len(controller.samples) - 1 if len(controller.samples) > n_rows else -1)
-            states.append((controller.safety.supervisor.state, controller.safety.fault_code))
-            n_rows = len(controller.samples)
+            # the supervisor's state after sample k, frame or not (a feedback timeout
+            # changes it in tick(), between frames)
+            state, fault_code = safety.supervisor.state, safety.fault_code
             while (frame := emu_bus.recv(0.0)) is not None:
                 emulator.on_frame(frame.can_id, frame.data, t)
-            if k == n_samples:
-                break
-            emulator.advance()
+            truth = emulator.advance() if k < n_samples else emulator.now()
+            r = reference.at(k, t)[0]
+            record.add(k, _row(t, r, truth, sample, state, fault_code))
             if progress is not None and k % tick == 0:
                 progress(k, n_samples)
     finally:
         ctl_bus.close()
         emu_bus.close()
+        record.close()
     if progress is not None:
         progress(n_samples, n_samples)
-    columns = _columns(controller, emulator, rows, states, n_samples, ts)
-    summary = summarize(scenario, columns, seed)
+    summary = record.summary(scenario, seed)
     final = controller.loop.estimator.theta
     summary["final_estimate"] = {"a": final.a, "b": final.b, "d": final.d}
     summary["estimator"] = drive.estimator.kind
     summary["input_delay_samples"] = drive.control.input_delay_samples
     summary["latch"] = emulator.latch
     rejected = dict(ctl_profile.rejected())
+    columns = record.columns()
     return SimResult(scenario, drive, seed, columns, summary, emulator.latch, rejected)
 
 
-def _columns(
-    controller: Controller,
-    emulator: DriveEmulator,
-    rows: list[int],
-    states: list[tuple[int, int]],
-    n_samples: int,
-    ts: float,
-) -> dict[str, np.ndarray]:
-    """One row per sample k; the controller's columns are NaN where no frame reached it,
-    but for ``state`` and ``fault_code``, which are the supervisor's after that sample."""
-    samples = controller.samples
-    nan_result = StepResult._make([math.nan] * len(StepResult._fields))
-    per_k = [samples[i] if i >= 0 else None for i in rows]
-    results = [s.result if s is not None else nan_result for s in per_k]
-    fields = [np.array(column, dtype=float) for column in zip(*results, strict=True)]
-    result = dict(zip(StepResult._fields, fields, strict=True))
-
-    def from_samples(name: str) -> np.ndarray:
-        return np.array([getattr(s, name) if s is not None else math.nan for s in per_k], float)
-
-    truth = emulator.truth
-    velocity = [row.velocity for row in truth] + [emulator.y]
-    applied = [row.applied_torque for row in truth] + [emulator.applied_now()]
-    plants = np.array([row.plant for row in truth] + [emulator.schedule.at(n_samples * ts)])
-    reference = np.array(controller.reference_values(n_samples + 1))
-    return {
-        "time_s": np.arange(n_samples + 1) * ts,
-        "reference": reference,
-        "velocity": np.array(velocity),
-        "velocity_measured": np.array([row.velocity_measured for row in truth] + [emulator.y_meas]),
-        "reference_model": result["reference_model"],
-        "control": from_samples("command"),
-        "applied_control": np.array(applied),
-        "a_hat": result["a_hat"],
-        "b_hat": result["b_hat"],
-        "d_hat": result["d_hat"],
-        "a_true": plants[:, 0],
-        "b_true": plants[:, 1],
-        "d_true": plants[:, 2],
-        "prediction_error": result["prediction_error"],
-        "saturated": result["saturated"],
-        "adapted": result["adapted"],
-        "state": np.array([s for s, _ in states], dtype=float),
-        "fault_code": np.array([c for _, c in states], dtype=float),
-        "monitors": from_samples("monitors"),
-        "excitation": from_samples("excitation"),
-        "law_command": result["command"],
-    }
+_NO_SAMPLE = (math.nan,) * 14
 
 
-def summarize(scenario: Scenario, columns: dict[str, np.ndarray], seed: int) -> dict[str, Any]:
-    """Figures of one run: tracking over t_k >= settle_time (to sample N inclusive)."""
-    t = columns["time_s"]
-    window = t >= scenario.settle_time_s - 1e-9
-    error = (columns["velocity"] - columns["reference_model"])[window]
-    error = error[np.isfinite(error)]  # samples whose frame never reached the controller
-    eps = columns["prediction_error"][window]
-    eps = eps[np.isfinite(eps)]
-    n = scenario.samples
-    return {
-        "scenario": scenario.name,
-        "seed": seed,
-        "samples": n,
-        "rms_tracking_error": float(np.sqrt(np.mean(error**2))) if error.size else math.nan,
-        "max_abs_tracking_error": float(np.max(np.abs(error))) if error.size else math.nan,
-        "rms_prediction_error": float(np.sqrt(np.mean(eps**2))) if eps.size else math.nan,
-        "saturated_samples": int(np.nansum(columns["saturated"][:n])),
-        "adapted_samples": int(np.nansum(columns["adapted"][: n + 1])),
-        "final_true": {
-            "a": float(columns["a_true"][-1]),
-            "b": float(columns["b_true"][-1]),
-            "d": float(columns["d_true"][-1]),
-        },
-    }
+def _row(
+    t: float, reference: float, truth: Truth, sample: Sample | None, state: int, fault_code: int
+) -> tuple[float, ...]:
+    """Row k of ``COLUMNS``: the controller's columns nan where no frame reached it, but for
+    state and fault code, the supervisor's after the sample."""
+    plant = truth.plant
+    if sample is None:
+        c = _NO_SAMPLE
+    else:
+        res = sample.result
+        c = (
+            res.reference_model,
+            sample.command,
+            res.a_hat,
+            res.b_hat,
+            res.d_hat,
+            res.prediction_error,
+            float(res.saturated),
+            float(res.adapted),
+            float(sample.monitors),
+            sample.excitation,
+            res.command,
+            0.0,
+            0.0,
+            0.0,
+        )
+    return (
+        t,
+        reference,
+        truth.velocity,
+        truth.velocity_measured,
+        c[0],
+        c[1],
+        truth.applied_torque,
+        c[2],
+        c[3],
+        c[4],
+        plant.a,
+        plant.b,
+        plant.d,
+        c[5],
+        c[6],
+        c[7],
+        float(state),
+        float(fault_code),
+        c[8],
+        c[9],
+        c[10],
+    )

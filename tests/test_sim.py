@@ -10,7 +10,8 @@ import pytest
 
 from drivectl.cli import main
 from drivectl.config import load_drive_config, load_scenario
-from drivectl.sim import COLUMNS, simulate
+from drivectl.sim import simulate
+from drivectl.sim_record import COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))

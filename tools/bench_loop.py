@@ -64,16 +64,12 @@ def per_sample(frames: int) -> tuple[list[int], Counter[str]]:
         feedback = emulator.feedback()
         assert feedback is not None
         t0 = clock()
-        sent = ctl.on_frame(feedback[0], feedback[1], t)
+        sent = ctl.on_frame(feedback[0], feedback[1], t).frames
         out[k] = clock() - t0
         states[State(ctl.safety.state).name] += 1
         for can_id, data in sent:
             emulator.on_frame(can_id, data, t)
         emulator.advance()
-        if len(ctl.samples) > 4096:
-            del ctl.samples[:2048]
-        if len(emulator.truth) > 4096:
-            del emulator.truth[:2048]
     gc.enable()
     assert ctl.profile.rejected_total() == 0
     out.sort()

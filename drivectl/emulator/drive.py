@@ -101,7 +101,6 @@ class DriveEmulator:
         self._arrival_s = 0.0  # on_receipt: its arrival time within the sample
         self._queue: deque[float] = deque([0.0] * (self.input_delay_samples - 1))
         self._since_command = 0
-        self.truth: list[Truth] = []
         self.commands_rejected = 0
         self.faults = scenario.faults
         self._fault_rng = np.random.default_rng((scenario.seed if seed is None else seed) + 1)
@@ -215,8 +214,26 @@ class DriveEmulator:
             return self._last_command if self._received is None else self._received
         return self.torque
 
-    def advance(self) -> None:
-        """Integrate the motor over [t_k, t_k+1), then measure y[k+1]."""
+    def now(self) -> Truth:
+        """The ground truth of sample k so far (the last sample of a run, not integrated)."""
+        t = self.k * self.ts
+        return _new_tuple(
+            Truth,
+            (
+                t,
+                self.y,
+                self.y_meas,
+                self.applied_now(),
+                self.schedule.at(t),
+                self.enabled,
+                self.tripped,
+            ),
+        )
+
+    def advance(self) -> Truth:
+        """Integrate the motor over [t_k, t_k+1), then measure y[k+1]; the ground truth of
+        sample k (kept by whoever wants it: the emulator holds none, whatever the run's
+        length)."""
         t = self.k * self.ts
         plant = self.schedule.at(t)
         y = self.y
@@ -228,14 +245,13 @@ class DriveEmulator:
         load = self._active("load_step")
         if load is not None:
             y_next += self._segment_at(t).load_offset(load.magnitude, self.ts)
-        self.truth.append(
-            _new_tuple(Truth, (t, y, self.y_meas, applied, plant, self.enabled, self.tripped))
-        )
+        truth = _new_tuple(Truth, (t, y, self.y_meas, applied, plant, self.enabled, self.tripped))
         self.y = y_next + self._sigma_p * self._normal()
         self.y_meas = self._measure(self.y)
         self._latch_for_next_sample()
         self.k += 1
         self._update_active()
+        return truth
 
     def _latch_for_next_sample(self) -> None:
         if self._received is None:

@@ -3,7 +3,7 @@
 DriveFeedback goes out every sample period on an absolute-deadline timer
 (t_k = t_0 + k Ts, so no drift accumulates from sleeping); between deadlines
 it receives TorqueCommand frames and hands them to the emulator with their
-arrival time.  The ground truth goes to a CSV at the end.
+arrival time.  The ground truth goes to a CSV as it comes (``--truth``).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import TextIO
 
 from drivectl.codec import DrivectlProfile
 from drivectl.config import Scenario
@@ -35,25 +36,35 @@ TRUTH_COLUMNS = (
 )
 
 
-def write_truth(rows: list[Truth], path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(TRUTH_COLUMNS)
-        for r in rows:
-            w.writerow(
-                (
-                    f"{r.time_s:.6f}",
-                    f"{r.velocity:.8g}",
-                    f"{r.velocity_measured:.8g}",
-                    f"{r.applied_torque:.8g}",
-                    f"{r.plant.a:.10g}",
-                    f"{r.plant.b:.10g}",
-                    f"{r.plant.d:.10g}",
-                    int(r.enabled),
-                    int(r.watchdog_tripped),
-                )
+class TruthWriter:
+    """The ground truth CSV, a row per sample as it comes (nothing kept in memory)."""
+
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self._file: TextIO = path.open("w", newline="", encoding="utf-8")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(TRUTH_COLUMNS)
+        self.rows = 0
+
+    def add(self, r: Truth) -> None:
+        self._writer.writerow(
+            (
+                f"{r.time_s:.6f}",
+                f"{r.velocity:.8g}",
+                f"{r.velocity_measured:.8g}",
+                f"{r.applied_torque:.8g}",
+                f"{r.plant.a:.10g}",
+                f"{r.plant.b:.10g}",
+                f"{r.plant.d:.10g}",
+                int(r.enabled),
+                int(r.watchdog_tripped),
             )
+        )
+        self.rows += 1
+
+    def close(self) -> None:
+        self._file.close()
 
 
 def _publish(transport: Transport, emulator: DriveEmulator) -> None:
@@ -101,23 +112,30 @@ def run_emulator(
     monotonic = time.monotonic
     t0 = monotonic()
     overruns = 0
-    _publish(transport, emulator)
-    k = -1
-    while (k := k + 1) < n_samples:
-        deadline = t0 + (k + 1) * ts
-        while not stop.is_set():
-            remaining = deadline - monotonic()
-            if remaining <= 0.0:
-                break
-            frame = transport.recv(remaining)
-            if frame is not None and not frame.is_error:
-                emulator.on_frame(frame.can_id, frame.data, monotonic() - t0)
-        if stop.is_set():
-            break
-        if monotonic() - deadline > ts:
-            overruns += 1
-        emulator.advance()
+    truth = TruthWriter(truth_path) if truth_path is not None else None
+    try:
         _publish(transport, emulator)
+        k = -1
+        while (k := k + 1) < n_samples:
+            deadline = t0 + (k + 1) * ts
+            while not stop.is_set():
+                remaining = deadline - monotonic()
+                if remaining <= 0.0:
+                    break
+                frame = transport.recv(remaining)
+                if frame is not None and not frame.is_error:
+                    emulator.on_frame(frame.can_id, frame.data, monotonic() - t0)
+            if stop.is_set():
+                break
+            if monotonic() - deadline > ts:
+                overruns += 1
+            row = emulator.advance()
+            if truth is not None:
+                truth.add(row)
+            _publish(transport, emulator)
+    finally:
+        if truth is not None:
+            truth.close()
     log.info(
         "emulation ended after %d samples: %d late deadlines, %d commands rejected, watchdog %s",
         emulator.k,
@@ -125,7 +143,6 @@ def run_emulator(
         emulator.commands_rejected,
         "tripped" if emulator.tripped else "ok",
     )
-    if truth_path is not None:
-        write_truth(emulator.truth, truth_path)
-        log.info("ground truth: %d rows in %s", len(emulator.truth), truth_path)
+    if truth is not None:
+        log.info("ground truth: %d rows in %s", truth.rows, truth.path)
     return emulator

@@ -1,6 +1,7 @@
 """The daemon's per-sample path, shared by ``drivectl run`` and ``drivectl sim``.
 
-Frames in, frames out; the time comes in as an argument; no I/O.  Per valid
+Frames in, frames out (with the sample a feedback frame made: ``Handled``); the time comes
+in as an argument; no I/O.  Per valid
 DriveFeedback frame: validate (the codec) -> one step of the core loop -> the
 safety supervisor's choice of command -> encode the TorqueCommand.  The
 estimator's update for sample k completes when y[k+1] arrives
@@ -49,6 +50,14 @@ class Sample(NamedTuple):
     excitation: float  # smallest eigenvalue of the windowed information matrix
 
 
+class Handled(NamedTuple):
+    """What one frame did: the frames to send now, and the sample it made (a feedback frame
+    the loop stepped on) or None."""
+
+    frames: Outgoing
+    sample: Sample | None
+
+
 _new_sample = tuple.__new__  # a NamedTuple without its Python-level __new__ (per sample)
 
 
@@ -70,7 +79,6 @@ class Controller:
         "reference",
         "running",
         "safety",
-        "samples",
         "ts",
     )
 
@@ -92,7 +100,6 @@ class Controller:
         self._ahead = drive.control.input_delay_samples
         self.k = 0
         self.running = False
-        self.samples: list[Sample] = []
         self.events: list[str] = []  # things worth one log line, drained by the shell
         self.feedback: DriveFeedback | None = None
         self._lost_seen = 0
@@ -104,7 +111,7 @@ class Controller:
 
     # -- frames in
 
-    def on_frame(self, can_id: int, data: bytes, now_s: float) -> Outgoing:
+    def on_frame(self, can_id: int, data: bytes, now_s: float) -> Handled:
         profile = self.profile
         if can_id == profile.feedback_id:
             return self._on_feedback(data, now_s)
@@ -114,8 +121,8 @@ class Controller:
                 self.reference.on_setpoint(sp, now_s)
                 if sp.fault_reset:
                     self.reset(now_s)
-            return self._count_rejections(now_s)
-        return []
+            return _new_sample(Handled, (self._count_rejections(now_s), None))
+        return _new_sample(Handled, ([], None))
 
     def _count_rejections(self, now_s: float) -> Outgoing:
         rejected = self.profile.rejected_total()
@@ -128,12 +135,12 @@ class Controller:
             return self._drain([self.stop_frame()])
         return self._drain([])
 
-    def _on_feedback(self, data: bytes, now_s: float) -> Outgoing:
+    def _on_feedback(self, data: bytes, now_s: float) -> Handled:
         profile = self.profile
         safety = self.safety
         fb = profile.decode_feedback(profile.feedback_id, data)
         if fb is None:  # rejected (and counted by reason)
-            return self._count_rejections(now_s)
+            return _new_sample(Handled, (self._count_rejections(now_s), None))
         if self.feedback is None:
             self._announce(fb)
         self.feedback = fb
@@ -146,7 +153,7 @@ class Controller:
                 # ask the drive to enable, or acknowledge its fault or watchdog with enable off
                 ack = fb.drive_fault or fb.watchdog_tripped
                 command = profile.encode_command(0.0, want and not ack)
-                return self._drain([(profile.command_id, command)])
+                return _new_sample(Handled, (self._drain([(profile.command_id, command)]), None))
             safety.start()
             self.k = 0
             self.loop.reset()
@@ -173,22 +180,20 @@ class Controller:
         enable = state not in STOPPED_STATES
         out = [(profile.command_id, profile.encode_command(u, enable))]
         self.running = enable and state is not _INIT
-        self.samples.append(
-            _new_sample(
-                Sample,
-                (
-                    k,
-                    k * self.ts,
-                    r,
-                    y,
-                    res,
-                    u,
-                    state,
-                    safety.fault_code,
-                    safety.flags,
-                    safety.min_eigenvalue,
-                ),
-            )
+        sample = _new_sample(
+            Sample,
+            (
+                k,
+                k * self.ts,
+                r,
+                y,
+                res,
+                u,
+                state,
+                safety.fault_code,
+                safety.flags,
+                safety.min_eigenvalue,
+            ),
         )
         self.k = k + 1
         countdown = self._status_countdown - 1
@@ -196,7 +201,7 @@ class Controller:
             countdown = self._status_every
             out.append((profile.status_id, profile.encode_status(self.status(res))))
         self._status_countdown = countdown
-        return self._drain(out) if safety.events else out
+        return _new_sample(Handled, (self._drain(out) if safety.events else out, sample))
 
     def _drain(self, out: Outgoing) -> Outgoing:
         if self.safety.events:
@@ -267,7 +272,3 @@ class Controller:
         """Zero torque, enable off: what goes out on a trip and on shutdown."""
         self.running = False
         return self.profile.command_id, self.profile.encode_command(0.0, False)
-
-    def reference_values(self, count: int) -> list[float]:
-        """r(t_k) of a profile reference for k = 0 .. count-1 (the simulator's column)."""
-        return [self.reference.at(k, k * self.ts)[0] for k in range(count)]

@@ -15,6 +15,7 @@ import logging
 import os
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 from drivectl import build_kind
@@ -38,7 +39,10 @@ class RunStats:
     frames_received: int = 0
     samples: int = 0
     commands_sent: int = 0
-    latency_reports: list[tuple[int, float, float, float]] = field(default_factory=list)
+    # the last hour's status lines at the default log_interval (bounded: a daemon runs for months)
+    latency_reports: deque[tuple[int, float, float, float]] = field(
+        default_factory=lambda: deque(maxlen=720)
+    )
 
 
 class Daemon:
@@ -122,21 +126,20 @@ class Daemon:
                     t_rx = clock()
                     stats.frames_received += 1
                     if not frame.is_error:
-                        n_before = len(controller.samples)
-                        out = controller.on_frame(frame.can_id, frame.data, monotonic() - start)
+                        out, sample = controller.on_frame(
+                            frame.can_id, frame.data, monotonic() - start
+                        )
                         deadline = monotonic() + ts
                         for can_id, data in out:
                             if transport.send(can_id, data, deadline):
                                 stats.commands_sent += can_id == p.command_id
                         latency_us = (clock() - t_rx) * 1e6
                         # the slack: everything below is off the receive-to-send path
-                        if len(controller.samples) > n_before:
+                        if sample is not None:
                             stats.samples += 1
                             latency.add(latency_us)
                             if telemetry is not None:
-                                telemetry.add(controller.samples[-1], latency_us)
-                        if len(controller.samples) > 4096:
-                            del controller.samples[:2048]
+                                telemetry.add(sample, latency_us)
                         if can_log is not None:
                             can_log.write(frame.can_id, frame.data, frame.timestamp_s, True)
                             for can_id, data in out:

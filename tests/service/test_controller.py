@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import pytest
@@ -9,7 +10,7 @@ from drivectl.codec import DrivectlProfile, DriveFeedback, Setpoint, compile_dbc
 from drivectl.config import DriveConfig, load_drive_config
 from drivectl.core.reference import Constant, ReferenceProfile, Segment
 from drivectl.core.supervisor import State
-from drivectl.service.controller import Controller
+from drivectl.service.controller import Controller, Sample
 from drivectl.service.reference_source import ProfileReference, SetpointReference
 from drivectl.service.safety import FaultCode
 
@@ -38,6 +39,7 @@ class Wire:
         )
         self.ctl = Controller(drive, DrivectlProfile(LAYOUTS, 1), ref)
         self.host = DrivectlProfile(LAYOUTS, 1)
+        self.samples: list[Sample] = []  # what the feedback frames made, in order
 
     def feed(self, y: float = 0.0, enabled: bool = True, t: float = 0.0, **flags: bool):  # type: ignore[no-untyped-def]
         fb = DriveFeedback(
@@ -49,19 +51,21 @@ class Wire:
             flags.get("delay", 0),
             0,
         )
-        out = self.ctl.on_frame(0x181, self.drive_side.encode_feedback(fb), t)
+        out, sample = self.ctl.on_frame(0x181, self.drive_side.encode_feedback(fb), t)
+        if sample is not None:
+            self.samples.append(sample)
         return [self.drive_side.decode_command(i, d) for i, d in out if i == 0x201]
 
 
 def test_no_torque_before_the_drive_reports_enabled() -> None:
     w = Wire()
-    assert w.ctl.on_frame(0x201, b"\x00" * 8, 0.0) == []  # not a feedback id: nothing
+    assert w.ctl.on_frame(0x201, b"\x00" * 8, 0.0) == ([], None)  # not a feedback id: nothing
     (cmd,) = w.feed(enabled=False)
     assert cmd is not None and cmd.enable and cmd.torque_nm == 0.0
-    assert not w.ctl.samples
+    assert not w.samples
     (cmd,) = w.feed(enabled=True)
     assert cmd is not None and cmd.torque_nm > 0.0
-    assert len(w.ctl.samples) == 1 and w.ctl.samples[0].k == 0
+    assert len(w.samples) == 1 and w.samples[0].k == 0
 
 
 def test_enable_on_setpoint_waits_for_the_request() -> None:
@@ -71,7 +75,7 @@ def test_enable_on_setpoint_waits_for_the_request() -> None:
     w.ctl.on_frame(0x301, w.host.encode_setpoint(Setpoint(3.0, True, False)), 0.01)
     (cmd,) = w.feed(t=0.02)
     assert cmd is not None and cmd.enable and cmd.torque_nm > 0.0
-    assert w.ctl.samples[-1].reference == 3.0
+    assert w.samples[-1].reference == 3.0
 
 
 def test_a_drive_fault_or_watchdog_is_acknowledged_with_enable_off() -> None:
@@ -90,7 +94,8 @@ def test_status_frames_at_the_configured_rate() -> None:
     sent = []
     for k in range(50):
         fb = DriveFeedback(0.0, True, False, False, False, 0, 0)
-        sent += [i for i, _ in w.ctl.on_frame(0x181, w.drive_side.encode_feedback(fb), k * 0.02)]
+        out = w.ctl.on_frame(0x181, w.drive_side.encode_feedback(fb), k * 0.02).frames
+        sent += [i for i, _ in out]
     assert sent.count(0x201) == 50
     assert sent.count(0x281) == 10  # 10 Hz over 1 s of 50 Hz samples
 
@@ -124,16 +129,15 @@ def test_a_lost_frame_drops_the_broken_regression() -> None:
     w.feed(1.1)
     fb = DriveFeedback(1.2, True, False, False, False, 0, 0)
     w.drive_side.encode_feedback(fb)  # this one is lost on the way
-    w.ctl.on_frame(0x181, w.drive_side.encode_feedback(fb), 0.06)
-    assert (
-        w.ctl.samples[-1].result.prediction_error != w.ctl.samples[-1].result.prediction_error
-    )  # nan
+    sample = w.ctl.on_frame(0x181, w.drive_side.encode_feedback(fb), 0.06).sample
+    assert sample is not None
+    assert math.isnan(sample.result.prediction_error)
     assert w.ctl.profile.feedback_lost == 1
 
 
 def test_bad_frames_send_nothing_and_are_counted() -> None:
     w = Wire()
-    assert w.ctl.on_frame(0x181, b"\x00" * 8, 0.0) == []
+    assert w.ctl.on_frame(0x181, b"\x00" * 8, 0.0) == ([], None)
     assert w.ctl.profile.rejected()["DriveFeedback.bad_crc"] == 1
 
 

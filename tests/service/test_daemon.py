@@ -66,6 +66,7 @@ def test_real_time_loop_timer_latency_report_and_stop(
             emu_bus,
             make_profile(drive.service.wire, drive.source),
             duration_s=duration_s,
+            truth_path=tmp_path / "truth.csv",
         )
         time.sleep(0.1)
         daemon.stop.set()  # what the SIGTERM handler does
@@ -94,7 +95,10 @@ def test_real_time_loop_timer_latency_report_and_stop(
     with (tmp_path / "telemetry.csv").open() as f:
         rows = list(csv.DictReader(f))
     # feedback frame k+1 carries the state truth[k] ends in; frame 0 goes out disabled
-    enabled_feedback = sum(1 for row in emulator.truth if row.enabled)
+    with (tmp_path / "truth.csv").open() as f:
+        truth = list(csv.DictReader(f))
+    assert len(truth) == emulator.k  # streamed, a row per sample
+    enabled_feedback = sum(1 for row in truth if row["enabled"] == "1")
     assert len(rows) == daemon.stats.samples == enabled_feedback
     assert [float(r["time_s"]) for r in rows[:3]] == pytest.approx([0.0, 0.02, 0.04])
 
@@ -106,7 +110,7 @@ def test_real_time_loop_timer_latency_report_and_stop(
     assert any("latency p50" in r.getMessage() for r in caplog.records)
 
     # and it tracks: the emulator's true velocity follows the lesson's step to 6 rad/s
-    late = [r.velocity for r in emulator.truth if 2.8 <= r.time_s < 3.0]
+    late = [float(r["velocity"]) for r in truth if 2.8 <= float(r["time_s"]) < 3.0]
     assert late and all(5.5 < v < 6.5 for v in late)
 
 
