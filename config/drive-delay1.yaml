@@ -19,7 +19,7 @@ estimator:
     viscous_friction: [0.0002, 1.0]  # N*m*s/rad
     torque_constant: [0.05, 2.0]     # N*m per command unit
     load_torque: [-1.0, 1.0]         # N*m
-  initial: {inertia: 0.02, viscous_friction: 0.08, torque_constant: 0.5, load_torque: 0.0}
+  initial: {inertia: 0.02, viscous_friction: 0.22, torque_constant: 0.4, load_torque: 0.0}
   # period: 0.01               # s, rls: regress on means of blocks this long at faster sampling
 control:
   torque_limit: 5.0            # command saturates at +-torque_limit

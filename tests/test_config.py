@@ -379,12 +379,12 @@ def test_shipped_configs_give_physical_bounds_and_a_physical_initial() -> None:
         assert est.physical is not None
         assert est.bounds == est.physical.box(drive.sample_time_s)
         # the initial motor of the file, discretized at its sample time
-        assert est.initial == pytest.approx(tuple(discretize(0.02, 0.08, 0.5, 0.0, 0.02)))
+        assert est.initial == pytest.approx(tuple(discretize(0.02, 0.22, 0.4, 0.0, 0.02)))
         assert bounds_note(drive) is None
 
 
 def test_without_an_initial_the_middle_of_the_ranges(tmp_path: Path) -> None:
-    line = "  initial: {inertia: 0.02, viscous_friction: 0.08, torque_constant: 0.5, "
+    line = "  initial: {inertia: 0.02, viscous_friction: 0.22, torque_constant: 0.4, "
     line += "load_torque: 0.0}\n"
     drive = load_drive_config(_shipped_with(tmp_path, line, ""))
     j, bf, kt, tl = math.sqrt(0.001 * 0.5), 0.5 * (0.0002 + 1.0), math.sqrt(0.05 * 2.0), 0.0
@@ -397,7 +397,7 @@ def test_an_initial_motor_outside_the_ranges_is_one_line(
     # (only ratios to the inertia count: Kt/J 5000 against at most 2.0 / 0.001)
     bad = _shipped_with(
         tmp_path,
-        "torque_constant: 0.5, load_torque: 0.0}",
+        "torque_constant: 0.4, load_torque: 0.0}",
         "torque_constant: 100, load_torque: 0.0}",
     )
     code, err = _run(
@@ -452,4 +452,4 @@ def test_a_config_at_another_sample_time_keeps_its_motor() -> None:
     fast = at_sample_time(drive, 0.001)
     assert fast.sample_time_s == 0.001
     assert fast.estimator.bounds == fast.estimator.physical.box(0.001)  # type: ignore[union-attr]
-    assert fast.estimator.initial == pytest.approx(tuple(discretize(0.02, 0.08, 0.5, 0.0, 0.001)))
+    assert fast.estimator.initial == pytest.approx(tuple(discretize(0.02, 0.22, 0.4, 0.0, 0.001)))
