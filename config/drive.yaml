@@ -11,13 +11,14 @@ estimator:
   normalization: 1.0           # normalized_gradient only: delta > 0
   # The motor's prior ranges (SI units; only ratios to the inertia matter): drivectl maps
   # them to the (a, b, d) box at whatever sample_time says (README, "The drive config").
-  # These are broad (every motor of config/scenarios/): narrow them to your motor's
-  # datasheet values and tolerances.
+  # These hold every motor of config/scenarios/ (as ratios: the heavy motor, 0.15 kg*m^2,
+  # is the same (a, b, d) as one of 0.1 with its friction, torque constant and load scaled
+  # down alike): narrow them to your motor's datasheet values and tolerances.
   physical_bounds:
-    inertia: [0.001, 0.5]            # kg*m^2, motor and load
-    viscous_friction: [0.0002, 1.0]  # N*m*s/rad
-    torque_constant: [0.05, 2.0]     # N*m per command unit
-    load_torque: [-1.0, 1.0]         # N*m
+    inertia: [0.01, 0.1]             # kg*m^2, motor and load
+    viscous_friction: [0.001, 0.4]   # N*m*s/rad
+    torque_constant: [0.25, 1.2]     # N*m per command unit
+    load_torque: [-0.5, 0.5]         # N*m
   initial: {inertia: 0.02, viscous_friction: 0.22, torque_constant: 0.4, load_torque: 0.0}
   # period: 0.01               # s, rls: regress on means of blocks this long at faster sampling
 control:

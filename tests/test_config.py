@@ -387,7 +387,7 @@ def test_without_an_initial_the_middle_of_the_ranges(tmp_path: Path) -> None:
     line = "  initial: {inertia: 0.02, viscous_friction: 0.22, torque_constant: 0.4, "
     line += "load_torque: 0.0}\n"
     drive = load_drive_config(_shipped_with(tmp_path, line, ""))
-    j, bf, kt, tl = math.sqrt(0.001 * 0.5), 0.5 * (0.0002 + 1.0), math.sqrt(0.05 * 2.0), 0.0
+    j, bf, kt, tl = math.sqrt(0.01 * 0.1), 0.5 * (0.001 + 0.4), math.sqrt(0.25 * 1.2), 0.0
     assert drive.estimator.initial == pytest.approx(tuple(discretize(j, bf, kt, tl, 0.02)))
 
 

@@ -128,9 +128,10 @@ def resample(theta: DiscretePlant, from_s: float, to_s: float) -> DiscretePlant:
     if a <= 0.0:
         raise ValueError(f"a must be > 0 to resample, got {a!r}")
     r = to_s / from_s
-    a_to = a**r
-    # (1 - a^r) / (1 - a), r at a = 1
-    scale = r if abs(1.0 - a) < 1e-12 else (1.0 - a_to) / (1.0 - a)
+    log_a = math.log(a)  # -B Ts / J
+    a_to = math.exp(r * log_a)
+    # (1 - a^r) / (1 - a) without the cancellation of 1 - a near a = 1
+    scale = r if log_a == 0.0 else math.expm1(r * log_a) / math.expm1(log_a)
     return DiscretePlant(a_to, b * scale, d * scale)
 
 
