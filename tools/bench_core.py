@@ -33,9 +33,10 @@ sys.path.insert(0, str(ROOT))
 
 from drivectl import build_kind  # noqa: E402
 from drivectl.build import make_loop  # noqa: E402
-from drivectl.config import Scenario, load_drive_config, load_scenario  # noqa: E402
+from drivectl.config import Scenario, at_sample_time, load_drive_config, load_scenario  # noqa: E402
 from drivectl.core.loop import AdaptiveLoop  # noqa: E402
 from drivectl.plant import PlantSchedule, quantize  # noqa: E402
+from drivectl.service.reference_source import ProfileReference  # noqa: E402
 from drivectl.sim import simulate  # noqa: E402
 
 
@@ -138,6 +139,12 @@ def main() -> None:
     rls = time_steps(make_loop(rls_drive).step, ys, rs)
     core_closed = time_closed_loop(make_loop(ng_drive), scenario, rs)
     rls_closed = time_closed_loop(make_loop(rls_drive), scenario, rs)
+    # the lesson at 1 ms: rls on block means (estimator.period), its reference at 1 ms
+    fast = load_scenario(ROOT / "config/scenarios/lesson-1ms.yaml")
+    fast_drive = at_sample_time(rls_drive, fast.sample_time_s)
+    profile = ProfileReference(fast.reference, fast.sample_time_s, 0)
+    fast_rs = [profile.at(k % fast.samples, 0.0)[0] for k in range(args.steps)]
+    rls_fast = time_closed_loop(make_loop(fast_drive), fast, fast_rs)
     base = time_steps(NumpyLessonLoop().step, ys, rs)
     print(f"steps per measurement      {args.steps}")
     print(f"timer overhead             median {statistics.median(empty) / 1e3:.3f} us")
@@ -146,10 +153,11 @@ def main() -> None:
         ("core step (rls)", rls),
         ("closed loop (NG)", core_closed),
         ("closed loop (rls)", rls_closed),
+        (f"closed loop (rls) 1 ms, m={fast_drive.estimator.block_samples(0.001)}", rls_fast),
         ("numpy lesson baseline", base),
     ):
         print(
-            f"{name:<26} median {statistics.median(ns) / 1e3:.3f} us   "
+            f"{name:<34} median {statistics.median(ns) / 1e3:.3f} us   "
             f"p99 {percentile(ns, 0.99) / 1e3:.3f} us"
         )
     print(f"speed-up (median)          {statistics.median(base) / statistics.median(core):.1f}x")

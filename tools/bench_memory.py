@@ -37,6 +37,10 @@ def write_inputs(folder: Path, duration_s: float) -> tuple[Path, Path]:
     assert "sample_time: 0.02 " in drive and "dbc: drivectl.dbc " in drive
     drive = drive.replace("sample_time: 0.02 ", "sample_time: 0.001")
     drive = drive.replace("dbc: drivectl.dbc ", f"dbc: {ROOT / 'config/drivectl.dbc'} ")
+    # bench mode runs the drive and the daemon in one interpreter, where a thread may wait
+    # a few ms for the other: the feedback timeout 20 ms instead of 3 periods (3 ms)
+    assert "  # feedback_timeout: 0.06 " in drive
+    drive = drive.replace("  # feedback_timeout: 0.06 ", "  feedback_timeout: 0.02 ")
     d_path = folder / "drive-1ms.yaml"
     d_path.write_text(drive)
     return s_path, d_path
@@ -102,10 +106,12 @@ def bench_soak(seconds: float, folder: Path) -> None:
             f"{(max(after_minute) - after_minute[0]) / 1024:.2f} MB"
         )
     print("last status line:", samples[-1].split("status: ", 1)[-1] if samples else "none")
-    print(
-        "SAFE_STOP or FAULT lines:",
-        sum("-> SAFE_STOP" in ln or "-> FAULT" in ln for ln in text.splitlines()),
-    )
+    stops = [ln for ln in text.splitlines() if "-> SAFE_STOP" in ln or "-> FAULT" in ln]
+    print(f"SAFE_STOP or FAULT lines: {len(stops)}")
+    for line in stops:
+        print("  ", line)
+    (ROOT / "out").mkdir(exist_ok=True)
+    (ROOT / "out/bench-memory-soak.log").write_text(text)  # the daemon's log, to read
 
 
 def main() -> None:
