@@ -140,7 +140,7 @@ def simulate(
     return SimResult(scenario, drive, seed, columns, summary, emulator.latch, rejected)
 
 
-_NO_SAMPLE = (math.nan,) * 14
+_NO_SAMPLE = (math.nan,) * 11  # the controller's 11 columns of a row
 
 
 def _row(
@@ -165,9 +165,6 @@ def _row(
             float(sample.monitors),
             sample.excitation,
             res.command,
-            0.0,
-            0.0,
-            0.0,
         )
     return (
         t,

@@ -41,6 +41,8 @@ COLUMNS = (
     "law_command",
 )
 _I = {name: i for i, name in enumerate(COLUMNS)}
+_T, _VELOCITY, _MODEL = _I["time_s"], _I["velocity"], _I["reference_model"]
+_EPS, _SATURATED, _ADAPTED = _I["prediction_error"], _I["saturated"], _I["adapted"]
 PLOT_ROWS = 20_000  # the plots' copy of a long run holds between half this and this many
 _CSV_ROW = ",".join(["%.10g"] * len(COLUMNS)) + "\n"  # np.savetxt's format, a row at a time
 _CSV_FLUSH_ROWS = 4096
@@ -76,20 +78,20 @@ class RunRecord:
         """Row k, in ``COLUMNS`` order (nan where no frame reached the controller)."""
         self.rows_seen += 1
         self._last = row
-        if row[0] >= self._settle_s:
-            e = row[2] - row[4]  # velocity - reference_model, the tracking error
+        if row[_T] >= self._settle_s:
+            e = row[_VELOCITY] - row[_MODEL]  # the tracking error
             if e - e == 0.0:
                 self._e2 += e * e
                 self._e_n += 1
                 if abs(e) > self._e_max:
                     self._e_max = abs(e)
-            eps = row[13]
+            eps = row[_EPS]
             if eps - eps == 0.0:
                 self._eps2 += eps * eps
                 self._eps_n += 1
-        if row[14] == 1.0 and k < self._last_k:
+        if row[_SATURATED] == 1.0 and k < self._last_k:
             self._saturated += 1
-        if row[15] == 1.0:
+        if row[_ADAPTED] == 1.0:
             self._adapted += 1
         if self._csv is not None:
             self._lines.append(_CSV_ROW % row)

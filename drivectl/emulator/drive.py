@@ -234,10 +234,8 @@ class DriveEmulator:
         """Integrate the motor over [t_k, t_k+1), then measure y[k+1]; the ground truth of
         sample k (kept by whoever wants it: the emulator holds none, whatever the run's
         length)."""
-        t = self.k * self.ts
-        plant = self.schedule.at(t)
-        y = self.y
-        applied = self.applied_now()
+        truth = self.now()
+        t, y, _, applied, plant, _, _ = truth
         if self.latch == "on_receipt" and self._received is not None and self.enabled:
             y_next = self._two_pieces(t, self._arrival_s, applied, self._received)
         else:
@@ -245,7 +243,6 @@ class DriveEmulator:
         load = self._active("load_step")
         if load is not None:
             y_next += self._segment_at(t).load_offset(load.magnitude, self.ts)
-        truth = _new_tuple(Truth, (t, y, self.y_meas, applied, plant, self.enabled, self.tripped))
         self.y = y_next + self._sigma_p * self._normal()
         self.y_meas = self._measure(self.y)
         self._latch_for_next_sample()
