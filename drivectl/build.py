@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 import math
+from pathlib import Path
+from typing import Any
 
 from drivectl.codec import DrivectlProfile
-from drivectl.config import DriveConfig, EstimatorConfig
+from drivectl.codec.layout import MessageLayout, compile_database
+from drivectl.config import DriveConfig, EstimatorConfig, Scenario
 from drivectl.config_service import WireConfig
 from drivectl.core.blocks import BlockMeans, block_box, to_block
 from drivectl.core.estimators import Estimator, NormalizedGradient
@@ -14,6 +18,9 @@ from drivectl.core.reference_model import ReferenceModel
 from drivectl.core.rls import RecursiveLeastSquares, default_covariance
 from drivectl.core.zoh import DiscretePlant, ParameterBox
 from drivectl.errors import ConfigError, FrameError
+from drivectl.protocols.base import DriveProtocol
+from drivectl.protocols.registry import emulator_module, protocol_module
+from drivectl.service.host import HostLink
 
 
 def make_estimator(cfg: EstimatorConfig, sample_time_s: float) -> Estimator:
@@ -61,15 +68,56 @@ def make_loop(drive: DriveConfig, estimator: Estimator | None = None) -> Adaptiv
     return AdaptiveLoop(loop_settings(drive), estimator)
 
 
-def make_profile(wire: WireConfig, source: str) -> DrivectlProfile:
-    """The wire profile of ``wire`` (reads its DBC file); bad files are ConfigErrors."""
+def _read_dbc(path: Path, key: str, source: str) -> str:
     try:
-        text = wire.dbc.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ConfigError(
-            source, "wire.dbc", "a readable DBC file", f"{wire.dbc} ({exc.strerror})"
-        ) from None
+        raise ConfigError(source, key, "a readable DBC file", f"{path} ({exc.strerror})") from None
+
+
+@functools.lru_cache(maxsize=8)
+def compiled_dbc(text: str) -> dict[str, MessageLayout]:
+    """A DBC's layouts, compiled once per text (cantools takes milliseconds; the layouts are
+    read-only, each codec makes its own counters from them)."""
+    return compile_database(text)
+
+
+def _layouts(wire: WireConfig, source: str) -> dict[str, MessageLayout]:
+    text = _read_dbc(wire.dbc, "wire.dbc", source)
     try:
-        return DrivectlProfile.from_dbc(text, wire.node_id, wire.max_counter_delta)
+        return compiled_dbc(text)
+    except FrameError as exc:
+        raise ConfigError(
+            source, "wire.dbc", f"a DBC with the {wire.profile} profile's messages", str(exc)
+        ) from None
+
+
+def make_profile(wire: WireConfig, source: str) -> DrivectlProfile:
+    """drivectl's DBC codec for ``wire``'s node (reads its DBC); bad files are ConfigErrors."""
+    layouts = _layouts(wire, source)
+    try:
+        return DrivectlProfile(layouts, wire.node_id, wire.max_counter_delta)
     except FrameError as exc:
         raise ConfigError(source, "wire.dbc", "a DBC with drivectl's messages", str(exc)) from None
+
+
+def make_protocol(wire: WireConfig, source: str) -> DriveProtocol:
+    """The drive protocol ``wire.profile`` names (``drivectl.protocols.registry``)."""
+    layouts = _layouts(wire, source)
+    try:
+        protocol: DriveProtocol = protocol_module(wire.profile).make(layouts, wire)
+    except FrameError as exc:
+        raise ConfigError(
+            source, "wire.dbc", f"a DBC with the {wire.profile} profile's messages", str(exc)
+        ) from None
+    return protocol
+
+
+def make_host(wire: WireConfig, source: str) -> HostLink:
+    """The controller's Setpoint and ControllerStatus messages (drivectl's DBC)."""
+    return HostLink(make_profile(wire, source))
+
+
+def make_emulator(scenario: Scenario, wire: WireConfig, source: str, **options: Any) -> Any:
+    """The emulated drive of ``wire.profile`` (its counterpart in ``drivectl.emulator``)."""
+    return emulator_module(wire.profile).make(scenario, _layouts(wire, source), wire, **options)

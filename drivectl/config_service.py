@@ -13,8 +13,9 @@ from drivectl.config_reference import reference_profile
 from drivectl.config_schema import Node
 from drivectl.core.reference import ReferenceProfile
 from drivectl.errors import ConfigError
+from drivectl.protocols.registry import PROTOCOLS
 
-WIRE_PROFILES = ("drivectl",)
+WIRE_PROFILES = tuple(PROTOCOLS)
 REFERENCE_SOURCES = ("profile", "can")
 ENABLE_POLICIES = ("on_start", "on_setpoint")
 CAN_LOG_SUFFIXES = (".log", ".asc", ".blf")

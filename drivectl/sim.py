@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from drivectl.build import make_profile
+from drivectl.build import make_emulator, make_host, make_protocol
 from drivectl.config import DriveConfig, Scenario
 from drivectl.core.estimators import Estimator
-from drivectl.emulator.drive import DriveEmulator, Truth
+from drivectl.emulator.drive import Truth
 from drivectl.errors import ConfigError
 from drivectl.service.controller import Controller, Sample
 from drivectl.service.reference_source import ProfileReference
@@ -87,31 +87,33 @@ def simulate(
     seed = scenario.seed if seed is None else seed
     n_samples = scenario.samples
     ts = scenario.sample_time_s
-    ctl_profile = make_profile(drive.service.wire, drive.source)
-    emu_profile = make_profile(drive.service.wire, drive.source)
+    wire = drive.service.wire
+    protocol = make_protocol(wire, drive.source)
+    host = make_host(wire, drive.source)
     reference = ProfileReference(scenario.reference, ts, drive.control.input_delay_samples)
-    controller = Controller(drive, ctl_profile, reference, estimator)
-    emulator = DriveEmulator(scenario, emu_profile, latch=latch, start_enabled=True, seed=seed)
+    controller = Controller(drive, protocol, host, reference, estimator)
+    emulator = make_emulator(
+        scenario, wire, drive.source, latch=latch, start_enabled=True, seed=seed
+    )
     channel = unique_virtual_channel()
-    ctl_bus = Transport.virtual(channel, [ctl_profile.feedback_id, ctl_profile.setpoint_id])
-    emu_bus = Transport.virtual(channel, [emu_profile.command_id])
+    ctl_bus = Transport.virtual(channel, list(controller.receive_ids))
+    emu_bus = Transport.virtual(channel, list(emulator.receive_ids))
     record = RunRecord(scenario, keep, csv_path)
     tick = max(1, n_samples // 100)
     safety = controller.safety
     try:
         for k in range(n_samples + 1):
             t = k * ts
-            feedback = emulator.feedback()
-            if feedback is not None:
-                emu_bus.send(*feedback)
+            for can_id, data in emulator.publish():
+                emu_bus.send(can_id, data)
             sample: Sample | None = None  # the controller's, or none (no frame reached it)
             while (frame := ctl_bus.recv(0.0)) is not None:
-                out, made = controller.on_frame(frame.can_id, frame.data, t)
-                if made is not None:
-                    sample = made
-                for can_id, data in out:
+                handled = controller.on_frame(frame.can_id, frame.data, t)
+                if handled.sample is not None:
+                    sample = handled.sample
+                for can_id, data in handled.frames:
                     ctl_bus.send(can_id, data)
-            for can_id, data in controller.tick(t):
+            for can_id, data in controller.tick(t).frames:
                 ctl_bus.send(can_id, data)
             # the supervisor's state after sample k, frame or not (a feedback timeout
             # changes it in tick(), between frames)
@@ -135,7 +137,7 @@ def simulate(
     summary["estimator"] = drive.estimator.kind
     summary["input_delay_samples"] = drive.control.input_delay_samples
     summary["latch"] = emulator.latch
-    rejected = dict(ctl_profile.rejected())
+    rejected = dict(protocol.rejected() + host.rejected())
     columns = record.columns()
     return SimResult(scenario, drive, seed, columns, summary, emulator.latch, rejected)
 

@@ -16,6 +16,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from drivectl.config import Scenario
+from drivectl.fast import finite
 
 COLUMNS = (
     "time_s",
@@ -80,13 +81,13 @@ class RunRecord:
         self._last = row
         if row[_T] >= self._settle_s:
             e = row[_VELOCITY] - row[_MODEL]  # the tracking error
-            if e - e == 0.0:
+            if finite(e):
                 self._e2 += e * e
                 self._e_n += 1
                 if abs(e) > self._e_max:
                     self._e_max = abs(e)
             eps = row[_EPS]
-            if eps - eps == 0.0:
+            if finite(eps):
                 self._eps2 += eps * eps
                 self._eps_n += 1
         if row[_SATURATED] == 1.0 and k < self._last_k:

@@ -21,6 +21,7 @@ import can
 from can.interfaces.virtual import VirtualBus, channels_lock
 
 from drivectl.errors import TransportError
+from drivectl.fast import new_record
 
 # SocketCAN error frame classes (linux/can/error.h), in the arbitration id
 CAN_ERR_CRTL = 0x004
@@ -45,9 +46,6 @@ class RxFrame(NamedTuple):
     data: bytes
     timestamp_s: float  # the bus's receive timestamp (epoch seconds)
     is_error: bool = False
-
-
-_new_tuple = tuple.__new__
 
 
 def bus_state_from_error_frame(error_class: int, data: bytes) -> BusState | None:
@@ -202,7 +200,7 @@ class Transport:
                 self.state = new_state
             return RxFrame(msg.arbitration_id, data, msg.timestamp, True)
         # without RxFrame's Python-level __new__ (twice a sample in the simulator)
-        return _new_tuple(RxFrame, (msg.arbitration_id, data, msg.timestamp, False))
+        return new_record(RxFrame, (msg.arbitration_id, data, msg.timestamp, False))
 
     def _recv_virtual(self, timeout_s: float | None) -> can.Message | None:
         """BusABC.recv for the in-process virtual bus, with the id filter as a set lookup."""

@@ -30,10 +30,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from drivectl import build_kind  # noqa: E402
-from drivectl.build import make_profile  # noqa: E402
+from drivectl.build import make_emulator, make_host, make_protocol  # noqa: E402
 from drivectl.config import load_drive_config, load_scenario  # noqa: E402
 from drivectl.core.supervisor import State  # noqa: E402
-from drivectl.emulator.drive import DriveEmulator  # noqa: E402
 from drivectl.service.controller import Controller  # noqa: E402
 from drivectl.service.reference_source import ProfileReference  # noqa: E402
 from drivectl.sim import simulate  # noqa: E402
@@ -46,14 +45,14 @@ def per_sample(frames: int) -> tuple[list[int], Counter[str]]:
     drive = load_drive_config(ROOT / "config/drive.yaml")
     lesson = load_scenario(ROOT / "config/scenarios/lesson.yaml")
     scenario = dataclasses.replace(lesson, duration_s=frames * lesson.sample_time_s)
+    wire = drive.service.wire
     ctl = Controller(
         drive,
-        make_profile(drive.service.wire, drive.source),
+        make_protocol(wire, drive.source),
+        make_host(wire, drive.source),
         ProfileReference(scenario.reference, drive.sample_time_s, 0),
     )
-    emulator = DriveEmulator(
-        scenario, make_profile(drive.service.wire, drive.source), start_enabled=True, seed=1
-    )
+    emulator = make_emulator(scenario, wire, drive.source, start_enabled=True, seed=1)
     clock = time.perf_counter_ns
     out = [0] * frames
     states: Counter[str] = Counter()
@@ -61,8 +60,7 @@ def per_sample(frames: int) -> tuple[list[int], Counter[str]]:
     gc.disable()
     for k in range(frames):
         t = k * scenario.sample_time_s
-        feedback = emulator.feedback()
-        assert feedback is not None
+        (feedback,) = emulator.publish()
         t0 = clock()
         sent = ctl.on_frame(feedback[0], feedback[1], t).frames
         out[k] = clock() - t0
@@ -71,7 +69,7 @@ def per_sample(frames: int) -> tuple[list[int], Counter[str]]:
             emulator.on_frame(can_id, data, t)
         emulator.advance()
     gc.enable()
-    assert ctl.profile.rejected_total() == 0
+    assert not ctl.protocol.rejected()
     out.sort()
     return out, states
 

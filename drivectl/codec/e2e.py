@@ -101,6 +101,7 @@ class E2EReceiver(Generic[T]):
         "_read",
         "can_id",
         "last_counter",
+        "last_reason",
         "layout",
         "lost",
         "max_counter_delta",
@@ -128,6 +129,7 @@ class E2EReceiver(Generic[T]):
         self.last_counter: int | None = None
         self.rejected: Counter[Reason] = Counter()
         self.total_rejected = 0  # the sum of ``rejected``, kept for the per-sample path
+        self.last_reason = Reason.WRONG_ID  # why the last rejected frame was (valid once one was)
         self.lost = 0
 
     def resync(self) -> None:
@@ -135,6 +137,7 @@ class E2EReceiver(Generic[T]):
         self.last_counter = None
 
     def _reject(self, reason: Reason) -> None:
+        self.last_reason = reason
         self.rejected[reason] += 1
         self.total_rejected += 1
 

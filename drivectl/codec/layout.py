@@ -11,7 +11,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar, cast
 
+import cantools
+
 from drivectl.errors import FrameError
+from drivectl.fast import new_record
 
 NON_FINITE = "non_finite"
 OUT_OF_RANGE = "out_of_range"
@@ -154,7 +157,7 @@ class MessageLayout:
         scope: dict[str, Any] = {
             "refuse": self._refuse,
             "make": make,
-            "new": tuple.__new__,
+            "new": new_record,
             "NON_FINITE": NON_FINITE,
             "OUT_OF_RANGE": OUT_OF_RANGE,
         }
@@ -232,3 +235,14 @@ def compile_message(message: Any) -> MessageLayout:
             )
         )
     return MessageLayout(message.name, message.frame_id, message.length, tuple(signals))
+
+
+def compile_database(dbc_text: str) -> dict[str, MessageLayout]:
+    """Every message of a DBC's text, compiled; FrameError for a file cantools refuses."""
+    try:
+        db = cantools.database.load_string(dbc_text, database_format="dbc")
+    except Exception as exc:  # cantools raises several kinds
+        raise FrameError(f"Expected a valid DBC file, but got: {exc}") from None
+    if not isinstance(db, cantools.database.can.Database):
+        raise FrameError(f"Expected a CAN database, but got {type(db).__name__}.")
+    return {m.name: compile_message(m) for m in db.messages}

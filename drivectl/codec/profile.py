@@ -12,10 +12,8 @@ from collections import Counter
 from collections.abc import Callable
 from typing import NamedTuple, TypeVar
 
-import cantools
-
 from drivectl.codec.e2e import E2EReceiver, E2ESender, Reason
-from drivectl.codec.layout import MessageLayout, compile_message
+from drivectl.codec.layout import MessageLayout, compile_database
 from drivectl.errors import FrameError
 
 DBC_NODE = 1
@@ -89,17 +87,16 @@ FIELDS: dict[str, dict[str, str]] = {
 
 
 def compile_dbc(dbc_text: str) -> dict[str, MessageLayout]:
-    try:
-        db = cantools.database.load_string(dbc_text, database_format="dbc")
-    except Exception as exc:  # cantools raises several kinds
-        raise FrameError(f"Expected a valid DBC file, but got: {exc}") from None
-    if not isinstance(db, cantools.database.can.Database):
-        raise FrameError(f"Expected a CAN database, but got {type(db).__name__}.")
-    layouts = {m.name: compile_message(m) for m in db.messages}
+    """A DBC with drivectl's four messages, compiled (FrameError naming what is wrong)."""
+    layouts = compile_database(dbc_text)
+    check_messages(layouts)
+    return layouts
+
+
+def check_messages(layouts: dict[str, MessageLayout]) -> None:
     for name in FIELDS:
         if name not in layouts:
             raise FrameError(f'Expected message "{name}" in the DBC, but it is missing.')
-    return layouts
 
 
 class DrivectlProfile:
@@ -117,6 +114,7 @@ class DrivectlProfile:
     ) -> None:
         if not 1 <= node_id <= 127:
             raise ValueError(f"node id must be in 1..127, got {node_id!r}")
+        check_messages(layouts)
         self.node_id = node_id
         self.ids = {name: layouts[name].frame_id - DBC_NODE + node_id for name in FIELDS}
         self.feedback_id = self.ids["DriveFeedback"]
@@ -191,6 +189,10 @@ class DrivectlProfile:
     def feedback_stream(self) -> E2EReceiver[DriveFeedback]:
         """The DriveFeedback receiver (its ``lost`` count, read per sample)."""
         return self._fb_rx
+
+    @property
+    def setpoint_stream(self) -> E2EReceiver[Setpoint]:
+        return self._sp_rx
 
     def resync_feedback(self) -> None:
         self._fb_rx.resync()

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from drivectl.core.estimators import Estimator
 from drivectl.core.zoh import DiscretePlant, ParameterBox
+from drivectl.fast import finite
 
 
 def geometric_sum(a: float, m: int) -> float:
@@ -118,7 +119,7 @@ class BlockMeans:
     def update(self, y: float, u: float, y_next: float) -> tuple[float, bool]:
         eps = y_next - (self.a * y + self.b * u + self.d)
         ys = self._ys
-        if eps - eps != 0.0 or y - y != 0.0 or u - u != 0.0:
+        if not (finite(eps) and finite(y) and finite(u)):
             ys.clear()  # a hole in the data: the blocks start anew
             self._us.clear()
             return eps, False

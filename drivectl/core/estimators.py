@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Protocol
 
 from drivectl.core.zoh import DiscretePlant, ParameterBox
+from drivectl.fast import finite
 
 
 class Estimator(Protocol):
@@ -98,12 +99,11 @@ class NormalizedGradient:
         b = self.b
         d = self.d
         eps = y_next - (a * y + b * u + d)
-        # x - x != 0.0: x is nan or +-inf (math.isfinite without the call, per sample)
-        if self.frozen or not abs(eps) > self.dead_zone or eps - eps != 0.0:
+        if self.frozen or not abs(eps) > self.dead_zone or not finite(eps):
             return eps, False
         step = self.gain * (eps / (self.normalization + y * y + u * u + 1.0))
         check = step * (abs(y) + abs(u) + 1.0)
-        if check - check != 0.0:
+        if not finite(check):
             return eps, False  # absurd inputs (the codec rejects them first): never NaN
         box = self.box
         a += step * y

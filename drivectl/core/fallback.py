@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from drivectl.fast import finite
+
 
 class PiGains(NamedTuple):
     kp: float
@@ -47,7 +49,7 @@ class FallbackPi:
 
     def command(self, reference: float, y: float) -> float:
         e = reference - y
-        if e - e != 0.0:  # non-finite measurement: hold the integral, no proportional kick
+        if not finite(e):  # non-finite measurement: hold the integral, no proportional kick
             e = 0.0
         kp, ki = self.gains
         u = kp * e + self.integral

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from drivectl.fast import finite
+
 
 def predict(y: float, a: float, b: float, d: float, pending: Iterable[float]) -> float:
     """Run the estimated model forward over the commands already sent, oldest first."""
@@ -45,7 +47,7 @@ def shape(u_ce: float, u_prev: float, torque_limit: float, max_step: float) -> f
     A non-finite u_ce is treated as a request for zero torque.  If |u_prev| is
     within the limit the result satisfies both limits at once.
     """
-    if u_ce - u_ce != 0.0:  # nan or +-inf (x - x is 0 exactly for every finite x)
+    if not finite(u_ce):
         u_ce = 0.0
     lo = u_prev - max_step
     hi = u_prev + max_step

@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 from typing import NamedTuple
 
 from drivectl.core.estimators import Estimator
 from drivectl.core.law import certainty_equivalent, predict, shape
 from drivectl.core.reference_model import ReferenceModel
+from drivectl.fast import finite, new_record
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +48,15 @@ class LoopSettings:
             raise ValueError(f"command step limit must be > 0, got {self.max_command_step!r}")
 
 
+class Mode(IntEnum):
+    """What the estimator does with each regression (the loop owns it: ``set_mode``)."""
+
+    ADAPT = 0  # learns
+    HOLD = 1  # paused while the commands saturate; the law runs on
+    FROZEN = 2  # holds its estimates
+    BACKGROUND = 3  # holds them, while a copy learns from the same data (``shadow``)
+
+
 class StepResult(NamedTuple):
     """The command for sample k and what the loop knew when it chose it."""
 
@@ -61,9 +72,6 @@ class StepResult(NamedTuple):
     reference_model: float  # y_m[k]
 
 
-_new_result = tuple.__new__  # StepResult without its Python-level __new__ (hot path)
-
-
 class AdaptiveLoop:
     """The adaptive loop's state between samples: estimates, sent commands, reference model."""
 
@@ -76,6 +84,7 @@ class AdaptiveLoop:
         "_has_regressor",
         "_limit",
         "_max_step",
+        "_mode",
         "_n",
         "_sent",
         "_u_prev",
@@ -96,11 +105,30 @@ class AdaptiveLoop:
         self._limit = settings.torque_limit
         self._max_step = settings.max_command_step
         self._n = settings.input_delay_samples
-        # a second estimator fed the same regressions (the supervisor's background learner
-        # while the fallback controls), and its a-priori error of the last sample
+        # in BACKGROUND: a second estimator fed the same regressions (the supervisor's
+        # learner while the fallback controls), and its a-priori error of the last sample
         self.shadow: Estimator | None = None
         self.shadow_eps = math.nan
+        self._mode = Mode.FROZEN if estimator.frozen else Mode.ADAPT
         self.reset()
+
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    def set_mode(self, mode: Mode) -> None:
+        """The one writer of the estimator's ``frozen`` and of ``shadow``: BACKGROUND starts
+        a learner from the estimator's present state, any other mode ends it."""
+        if mode is self._mode:
+            return
+        self._mode = mode
+        self.estimator.frozen = mode is not Mode.ADAPT
+        if mode is Mode.BACKGROUND:
+            learner = self.estimator.copy()
+            learner.frozen = False
+            self.shadow = learner
+        else:
+            self.shadow = None
 
     def reset(self) -> None:
         """Forget the signal history (not the estimates): as at start-up."""
@@ -130,7 +158,7 @@ class AdaptiveLoop:
 
     def observe(self, y: float) -> tuple[float, bool]:
         """Complete the previous sample's regression with the new measurement y[k]."""
-        if self._has_regressor and y - y == 0.0:  # y finite
+        if self._has_regressor and finite(y):
             self._eps, self._adapted = self.estimator.update(self._y_prev, self._sent[0], y)
             if self.shadow is not None:
                 self.shadow_eps = self.shadow.update(self._y_prev, self._sent[0], y)[0]
@@ -165,10 +193,10 @@ class AdaptiveLoop:
         del sent[0]
         self._u_prev = u
         self._y_prev = y
-        self._has_regressor = y - y == 0.0
+        self._has_regressor = finite(y)
         y_model = self._y_model
         self._y_model = a_m * y_model + b_m * reference
-        return _new_result(
+        return new_record(
             StepResult,
             (u, u_ce, applied, self._eps, self._adapted, u != u_ce, a, b, d, y_model),
         )

@@ -10,6 +10,7 @@ from collections import deque
 from operator import mul
 
 from drivectl.core.zoh import ParameterBox
+from drivectl.fast import finite
 
 
 class WindowedRms:
@@ -30,7 +31,7 @@ class WindowedRms:
         self.rms = 0.0
 
     def add(self, x: float) -> float:
-        if x - x != 0.0:  # nan or inf: not a residual sample
+        if not finite(x):  # not a residual sample
             return self.rms
         squares = self._squares
         i = self._i
@@ -140,7 +141,7 @@ class Excitation:
 
     def add(self, y: float, u: float) -> float:
         """Add one regressor; the least eigenvalue as of the last whole block."""
-        if y - y != 0.0 or u - u != 0.0:
+        if not (finite(y) and finite(u)):
             return self.smallest
         ys = self._ys
         ys.append(y)

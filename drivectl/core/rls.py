@@ -60,6 +60,7 @@ from __future__ import annotations
 import math
 
 from drivectl.core.zoh import DiscretePlant, ParameterBox
+from drivectl.fast import finite
 
 DETECT_Z2 = 100.0  # one error beyond 10 sigma of its predicted spread: improbable
 POWER_RATE = 0.2  # the short average's weight of a new eps^2 (memory about 5 samples)
@@ -201,7 +202,7 @@ class RecursiveLeastSquares:
 
     def update(self, y: float, u: float, y_next: float) -> tuple[float, bool]:
         eps = y_next - (self.a * y + self.b * u + self.d)
-        if self.frozen or eps - eps != 0.0 or y - y != 0.0 or u - u != 0.0:
+        if self.frozen or not (finite(eps) and finite(y) and finite(u)):
             return eps, False
         r = self._spread(y, u)  # psi' P psi >= 0
         sigma2 = self._sigma2
@@ -411,7 +412,7 @@ class RecursiveLeastSquares:
             p11 += share * p0[3]
             p22 += share * p0[5]
         self._p = [p00, p01, p02, p11, p12, p22]
-        if not (a - a == 0.0 and b - b == 0.0 and d - d == 0.0):
+        if not (finite(a) and finite(b) and finite(d)):
             return  # absurd inputs (the codec rejects them first): never NaN
         box = self.box
         outside = not (box.a_min <= a <= box.a_max and box.b_min <= b <= box.b_max) or not (

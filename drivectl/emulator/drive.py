@@ -25,18 +25,29 @@ noise of y_meas[k+1].
 from __future__ import annotations
 
 from collections import deque
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from drivectl.codec import LATCH_MODES, DrivectlProfile
 from drivectl.codec.crc import crc8_sae_j1850
+from drivectl.codec.layout import MessageLayout
 from drivectl.config import FaultSpec, Scenario
+from drivectl.config_service import WireConfig
 from drivectl.core.zoh import DiscretePlant, discretize
+from drivectl.fast import new_record
 from drivectl.plant import MotorSegment, PlantSchedule, quantize
 
 DEFAULT_WATCHDOG_SAMPLES = 3
 NOISE_BLOCK = 4096
+
+
+def make(
+    scenario: Scenario, layouts: dict[str, MessageLayout], wire: WireConfig, **options: Any
+) -> DriveEmulator:
+    """The registry's entry: drivectl's drive on ``wire``'s node."""
+    profile = DrivectlProfile(layouts, wire.node_id, wire.max_counter_delta)
+    return DriveEmulator(scenario, profile, **options)
 
 
 def default_latch(input_delay_samples: int) -> str:
@@ -53,9 +64,6 @@ class Truth(NamedTuple):
     plant: DiscretePlant  # (a, b, d) in force at t_k
     enabled: bool
     watchdog_tripped: bool
-
-
-_new_tuple = tuple.__new__  # a NamedTuple without its Python-level __new__ (per sample)
 
 
 class DriveEmulator:
@@ -149,6 +157,15 @@ class DriveEmulator:
         self._last_frame = data
         return self._feedback_id, data
 
+    def publish(self) -> list[tuple[int, bytes]]:
+        """The frames the drive sends at t_k."""
+        frame = self.feedback()
+        return [] if frame is None else [frame]
+
+    @property
+    def receive_ids(self) -> tuple[int, ...]:
+        return (self.profile.command_id,)
+
     def _faulty_measurement(self, now: dict[str, FaultSpec], y: float) -> tuple[float, bool] | None:
         """The velocity to publish and the drive-fault bit under the active faults, or None."""
         if "stop_publishing" in now or "bus_silence" in now:
@@ -217,7 +234,7 @@ class DriveEmulator:
     def now(self) -> Truth:
         """The ground truth of sample k so far (the last sample of a run, not integrated)."""
         t = self.k * self.ts
-        return _new_tuple(
+        return new_record(
             Truth,
             (
                 t,

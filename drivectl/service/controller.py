@@ -1,38 +1,57 @@
 """The daemon's per-sample path, shared by ``drivectl run`` and ``drivectl sim``.
 
-Frames in, frames out (with the sample a feedback frame made: ``Handled``); the time comes
-in as an argument; no I/O.  Per valid
-DriveFeedback frame: validate (the codec) -> one step of the core loop -> the
-safety supervisor's choice of command -> encode the TorqueCommand.  The
-estimator's update for sample k completes when y[k+1] arrives
-(``AdaptiveLoop.step``).
+Frames in, a ``Handled`` out (the frames to send, the sample a feedback event made, the
+notes worth a log line); the time comes in as an argument; no I/O.  The controller knows
+no protocol: the drive's ``DriveProtocol`` turns frames into events (a feedback sample,
+the drive's state, a rejection) and intents (enable, torque, disable) into frames; the
+host's Setpoint and ControllerStatus messages go through ``HostLink``.  Per feedback
+sample: one step of the core loop -> the safety supervisor's choice of command -> the
+protocol's torque frame.  The estimator's update for sample k completes when y[k+1]
+arrives (``AdaptiveLoop.step``).
 
-No torque is sent before valid feedback has arrived and the drive reports
-itself enabled: until then (supervisor state INIT) the controller answers with
-zero torque and the enable bit it wants (``enable: on_start`` at once,
-``on_setpoint`` when a Setpoint frame asks).  The supervisor (``Safety``)
-chooses each sample's command: the adaptive law, the PI fallback, the stop
-ramp, or zero torque with enable off.
+No torque is sent before the drive reports itself enabled: until then (supervisor state
+INIT) the controller asks the protocol to enable the drive (``enable: on_start`` at once,
+``on_setpoint`` when a Setpoint frame asks) or to clear its fault.  The supervisor
+(``Safety``) chooses each sample's command: the adaptive law, the PI fallback, the stop
+ramp, or zero torque; a transition to SAFE_STOP or FAULT sends the protocol's disable
+frames at once.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 from drivectl.build import make_loop
-from drivectl.codec import LATCH_MODES, ControllerStatus, DrivectlProfile, DriveFeedback
+from drivectl.codec import ControllerStatus
 from drivectl.config import DriveConfig
 from drivectl.core.estimators import Estimator
 from drivectl.core.loop import StepResult
-from drivectl.core.supervisor import State
+from drivectl.core.supervisor import State, Trigger
+from drivectl.fast import new_record
+from drivectl.protocols.base import (
+    DriveProtocol,
+    DriveState,
+    DriveStatus,
+    DriveTiming,
+    Event,
+    Feedback,
+    Frame,
+    Note,
+    Rejected,
+    Severity,
+)
+from drivectl.service.host import HostLink
 from drivectl.service.reference_source import ReferenceSource
-from drivectl.service.safety import Safety
+from drivectl.service.safety import TORQUE_OFF_STATES, Safety, Transitioned
 
-Outgoing = list[tuple[int, bytes]]
-STOPPED_STATES = (State.SAFE_STOP, State.FAULT)
+STOPPED_STATES = TORQUE_OFF_STATES
+MOVING_STATES = (State.ADAPTIVE, State.FALLBACK, State.STOPPING)
 # enum members as module constants: a class attribute lookup costs ~0.2 us per sample here
 _INIT = State.INIT
 _FALLBACK = State.FALLBACK
+_ENABLED = DriveStatus.ENABLED
+_FAULTED = DriveStatus.FAULTED
 
 
 class Sample(NamedTuple):
@@ -51,33 +70,32 @@ class Sample(NamedTuple):
 
 
 class Handled(NamedTuple):
-    """What one frame did: the frames to send now, and the sample it made (a feedback frame
-    the loop stepped on) or None."""
+    """What one call did: the frames to send now (in order), the sample it made (a feedback
+    event the loop stepped on) or None, and what is worth a log line."""
 
-    frames: Outgoing
+    frames: list[Frame]
     sample: Sample | None
+    notes: list[Note]
 
 
-_new_sample = tuple.__new__  # a NamedTuple without its Python-level __new__ (per sample)
+_NO_NOTES: list[Note] = []  # shared, never appended to
 
 
 class Controller:
     __slots__ = (
         "_ahead",
-        "_feedback_stream",
-        "_lost_seen",
+        "_notes",
         "_on_setpoint",
-        "_rejected_seen",
+        "_read",
         "_status_countdown",
         "_status_every",
+        "_torque",
         "drive",
-        "events",
-        "feedback",
+        "host",
         "k",
         "loop",
-        "profile",
+        "protocol",
         "reference",
-        "running",
         "safety",
         "ts",
     )
@@ -85,91 +103,109 @@ class Controller:
     def __init__(
         self,
         drive: DriveConfig,
-        profile: DrivectlProfile,
+        protocol: DriveProtocol,
+        host: HostLink,
         reference: ReferenceSource,
         estimator: Estimator | None = None,
     ) -> None:
         """``estimator``: instead of the one ``drive.estimator`` describes (a tool's seam:
         tools/compare_estimators.py runs the oracle through the same path)."""
         self.drive = drive
-        self.profile = profile
+        self.protocol = protocol
+        # the per-sample pair, bound once (a call through the Protocol type looks the
+        # method up by name every time)
+        self._read: Callable[[int, bytes, float], tuple[Event, ...]] = protocol.on_frame
+        self._torque: Callable[[float], Frame] = protocol.torque
+        self.host = host
         self.reference = reference
         self.loop = make_loop(drive, estimator)
         self.safety = Safety(drive, self.loop)
         self.ts = drive.sample_time_s
         self._ahead = drive.control.input_delay_samples
         self.k = 0
-        self.running = False
-        self.events: list[str] = []  # things worth one log line, drained by the shell
-        self.feedback: DriveFeedback | None = None
-        self._lost_seen = 0
-        self._feedback_stream = profile.feedback_stream
-        self._rejected_seen = 0
+        self._notes: list[Note] = []
         self._on_setpoint = drive.service.enable == "on_setpoint"
         self._status_every = max(1, round(1.0 / (drive.service.status_rate_hz * self.ts)))
         self._status_countdown = 0
 
+    @property
+    def running(self) -> bool:
+        """Moving under control: ADAPTIVE, FALLBACK or the stop ramp."""
+        return self.safety.supervisor.state in MOVING_STATES
+
+    @property
+    def receive_ids(self) -> tuple[int, ...]:
+        return self.protocol.receive_ids + self.host.receive_ids
+
     # -- frames in
 
     def on_frame(self, can_id: int, data: bytes, now_s: float) -> Handled:
-        profile = self.profile
-        if can_id == profile.feedback_id:
-            return self._on_feedback(data, now_s)
-        if can_id == profile.setpoint_id:
-            sp = profile.decode_setpoint(can_id, data)
-            if sp is not None:
-                self.reference.on_setpoint(sp, now_s)
-                if sp.fault_reset:
-                    self.reset(now_s)
-            return _new_sample(Handled, (self._count_rejections(now_s), None))
-        return _new_sample(Handled, ([], None))
+        events = self._read(can_id, data, now_s)
+        out: list[Frame] = []
+        sample: Sample | None = None
+        if len(events) == 1 and isinstance(events[0], Feedback):  # the usual frame
+            sample = self._on_sample(events[0], out)
+        elif events:
+            for event in events:
+                if isinstance(event, Feedback):
+                    sample = self._on_sample(event, out)
+                else:
+                    self._on_event(event, now_s)
+        else:
+            host = self.host.on_frame(can_id, data)
+            if host is None:
+                return new_record(Handled, (out, None, _NO_NOTES))
+            if isinstance(host, Rejected):
+                self.safety.on_invalid(now_s, host.frames)
+            else:
+                self.reference.on_setpoint(host, now_s)
+                if host.fault_reset:
+                    self.safety.request_reset(now_s)
+        return self._finish(out, sample, now_s)
 
-    def _count_rejections(self, now_s: float) -> Outgoing:
-        rejected = self.profile.rejected_total()
-        if rejected == self._rejected_seen:
-            return []
-        self.safety.on_invalid(now_s, rejected - self._rejected_seen)
-        self._rejected_seen = rejected
-        if self.safety.state in STOPPED_STATES and self.running:
-            self.running = False
-            return self._drain([self.stop_frame()])
-        return self._drain([])
+    def _on_event(self, event: Event, now_s: float) -> None:
+        if isinstance(event, DriveState):
+            self._notes.append(_drive_note(self.protocol, event))
+            self.safety.on_drive_state(event)
+        elif isinstance(event, Rejected):
+            self.safety.on_invalid(now_s, event.frames)
+        elif isinstance(event, DriveTiming):
+            self._announce(event)
+        elif isinstance(event, Note):
+            self._notes.append(event)
 
-    def _on_feedback(self, data: bytes, now_s: float) -> Handled:
-        profile = self.profile
+    def _on_sample(self, fb: Feedback, out: list[Frame]) -> Sample | None:
         safety = self.safety
-        fb = profile.decode_feedback(profile.feedback_id, data)
-        if fb is None:  # rejected (and counted by reason)
-            return _new_sample(Handled, (self._count_rejections(now_s), None))
-        if self.feedback is None:
-            self._announce(fb)
-        self.feedback = fb
-        safety.on_feedback(fb, now_s)
+        protocol = self.protocol
+        y = fb.velocity_rad_s
+        now_s = fb.time_s
+        safety.on_sample(y, now_s)
         want = self.reference.enable_request if self._on_setpoint else True
         supervisor = safety.supervisor
         state = supervisor.state
         if state is _INIT:
-            if not want or not fb.enabled or fb.drive_fault or fb.watchdog_tripped:
-                # ask the drive to enable, or acknowledge its fault or watchdog with enable off
-                ack = fb.drive_fault or fb.watchdog_tripped
-                command = profile.encode_command(0.0, want and not ack)
-                return _new_sample(Handled, (self._drain([(profile.command_id, command)]), None))
+            status = safety.drive_state.status
+            if not want:
+                out.extend(protocol.disable(now_s))
+                return None
+            if status is _FAULTED:
+                out.extend(protocol.clear_faults(now_s))
+                return None
+            bring_up = protocol.enable(now_s)
+            if status is not _ENABLED:
+                out.extend(bring_up)
+                return None
             safety.start()
             self.k = 0
             self.loop.reset()
-            self.events.append("drive enabled: adaptive loop running")
-        elif not want and state in (State.ADAPTIVE, State.FALLBACK):
-            safety.request_stop()
-        lost = self._feedback_stream.lost
-        if lost != self._lost_seen:
-            self._lost_seen = lost
+            self._notes.append(Note(Severity.INFO, "drive enabled: adaptive loop running"))
+        elif not want and (state is State.ADAPTIVE or state is _FALLBACK):
+            safety.request_stop(y)
+        if fb.lost:
             self.loop.gap()
         k = self.k
         r, r_ahead = self.reference.at(k, now_s)
-        y = fb.velocity_rad_s
         stopped = supervisor.state in STOPPED_STATES
-        if stopped:  # torque off: learn nothing from coasting data that may be what tripped it
-            self.loop.estimator.frozen = True
         res = self.loop.step(y, r, r_ahead)
         if stopped:
             self.loop.override(0.0)
@@ -177,10 +213,9 @@ class Controller:
         else:
             u = safety.shape_command(res, r, y)
         state = supervisor.state
-        enable = state not in STOPPED_STATES
-        out = [(profile.command_id, profile.encode_command(u, enable))]
-        self.running = enable and state is not _INIT
-        sample = _new_sample(
+        if not (safety.reports and self._torque_off(out, now_s)):
+            out.append(self._torque(u))
+        sample = new_record(
             Sample,
             (
                 k,
@@ -199,51 +234,87 @@ class Controller:
         countdown = self._status_countdown - 1
         if countdown <= 0:
             countdown = self._status_every
-            out.append((profile.status_id, profile.encode_status(self.status(res))))
+            out.append(self.host.status(self.status(res)))
         self._status_countdown = countdown
-        return _new_sample(Handled, (self._drain(out) if safety.events else out, sample))
+        return sample
 
-    def _drain(self, out: Outgoing) -> Outgoing:
-        if self.safety.events:
-            self.events.extend(self.safety.events)
-            self.safety.events.clear()
-        return out
+    def _torque_off(self, out: list[Frame], now_s: float) -> bool:
+        """Carry out the bus side of the transitions reported so far (their notes queued):
+        TORQUE_OFF into SAFE_STOP or FAULT sends the protocol's disable frames now.  True
+        if it did."""
+        sent = False
+        for report in self.safety.reports:
+            if isinstance(report, Transitioned):
+                self._notes.append(self._transition_note(report))
+                if report.after in STOPPED_STATES and report.before not in STOPPED_STATES:
+                    out.extend(self.protocol.disable(now_s))
+                    sent = True
+            else:
+                self._notes.append(report)
+        self.safety.reports.clear()
+        return sent
+
+    def _finish(self, out: list[Frame], sample: Sample | None, now_s: float) -> Handled:
+        if self.safety.reports:
+            self._torque_off(out, now_s)
+        notes = self._notes
+        if notes:
+            self._notes = []
+        else:
+            notes = _NO_NOTES
+        return new_record(Handled, (out, sample, notes))
+
+    def _transition_note(self, t: Transitioned) -> Note:
+        text = (
+            f"supervisor: {t.before.name} -> {t.after.name} on {t.trigger.value} "
+            f"(fault code {t.code.name}): {t.action.value}"
+        )
+        if t.trigger is Trigger.DRIVE_FAULT:
+            text += f" (drive: {self.safety.drive_state.text})"
+        severity = Severity.WARNING if t.after in STOPPED_STATES else Severity.INFO
+        return Note(severity, text)
 
     # -- no frame needed
 
-    def tick(self, now_s: float) -> Outgoing:
-        """Called on every loop iteration: a feedback timeout sends zero torque at once."""
-        if self.safety.tick(now_s):
-            self.running = False
-            return self._drain([self.stop_frame()])
-        return []
+    def tick(self, now_s: float) -> Handled:
+        """Called on every loop iteration: the protocol's own clock (heartbeats, bring-up
+        timeouts) and the feedback timeout, which sends the disable frames at once."""
+        frames, events = self.protocol.poll(now_s)
+        for event in events:
+            self._on_event(event, now_s)
+        self.safety.tick(now_s)
+        if not frames and not self.safety.reports and not self._notes:
+            return _IDLE
+        return self._finish(list(frames), None, now_s)
 
-    def on_bus_state(self, ok: bool) -> Outgoing:
-        was = self.safety.state
+    def on_bus_state(self, ok: bool, now_s: float) -> Handled:
         self.safety.on_bus(ok)
-        if self.safety.state is not was and self.safety.state in STOPPED_STATES:
-            self.running = False
-            return self._drain([self.stop_frame()])
-        return self._drain([])
+        return self._finish([], None, now_s)
 
-    def reset(self, now_s: float) -> bool:
+    def reset(self, now_s: float) -> Handled:
         """A fault-reset request (Setpoint bit or ``drivectl reset``)."""
-        done = self.safety.request_reset(now_s)
-        self._drain([])
-        return done
+        self.safety.request_reset(now_s)
+        return self._finish([], None, now_s)
 
-    def _announce(self, fb: DriveFeedback) -> None:
+    def _announce(self, timing: DriveTiming) -> None:
         n = self.drive.control.input_delay_samples
-        mode = LATCH_MODES[fb.latch_mode]
-        self.events.append(
-            f"first feedback: drive announces latch {mode}, input delay {fb.input_delay_samples}"
+        mode = timing.latch
+        self._notes.append(
+            Note(
+                Severity.INFO,
+                f"first feedback: drive announces latch {mode}, "
+                f"input delay {timing.input_delay_samples}",
+            )
         )
-        if mode != "unknown" and fb.input_delay_samples != n:
+        if mode != "unknown" and timing.input_delay_samples != n:
             hold = self.drive.service.safety.delay_mismatch == "fallback"
-            self.events.append(
-                f"{'error' if hold else 'warning'}: control.input_delay_samples is {n} but "
-                f"the drive announces {fb.input_delay_samples} ({self.drive.source})"
-                + (": FALLBACK, no adaptation until the config is put right" if hold else "")
+            self._notes.append(
+                Note(
+                    Severity.ERROR if hold else Severity.WARNING,
+                    f"control.input_delay_samples is {n} but the drive announces "
+                    f"{timing.input_delay_samples} ({self.drive.source})"
+                    + (": FALLBACK, no adaptation until the config is put right" if hold else ""),
+                )
             )
             if hold:
                 self.safety.block_adaptation()
@@ -253,7 +324,7 @@ class Controller:
     def status(self, res: StepResult | None = None) -> ControllerStatus:
         est = self.loop.estimator
         state = self.safety.supervisor.state
-        return _new_sample(  # ControllerStatus, without its Python-level __new__
+        return new_record(  # ControllerStatus, without its Python-level __new__
             ControllerStatus,
             (
                 int(state),
@@ -268,7 +339,15 @@ class Controller:
             ),
         )
 
-    def stop_frame(self) -> tuple[int, bytes]:
-        """Zero torque, enable off: what goes out on a trip and on shutdown."""
-        self.running = False
-        return self.profile.command_id, self.profile.encode_command(0.0, False)
+    def stop_frames(self, now_s: float) -> tuple[Frame, ...]:
+        """Zero torque, the drive disabled: what goes out on shutdown."""
+        return self.protocol.disable(now_s)
+
+
+_IDLE = Handled([], None, [])  # shared, never appended to: nothing happened
+
+
+def _drive_note(protocol: DriveProtocol, state: DriveState) -> Note:
+    code = f" (code 0x{state.code:X})" if state.code else ""
+    severity = Severity.WARNING if state.status is _FAULTED else Severity.INFO
+    return Note(severity, f"drive {protocol.name} node {protocol.node_id}: {state.text}{code}")

@@ -19,9 +19,10 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from drivectl import build_kind
-from drivectl.build import make_profile
+from drivectl.build import make_host, make_protocol
 from drivectl.config import DriveConfig, bounds_note
-from drivectl.service.controller import Controller
+from drivectl.protocols.base import Frame, Note
+from drivectl.service.controller import Controller, Handled
 from drivectl.service.latency import LatencyWindow
 from drivectl.service.reference_source import make_reference
 from drivectl.service.sdnotify import Notifier, WatchdogPolicy
@@ -38,7 +39,7 @@ GC_EVERY_S = 1.0
 class RunStats:
     frames_received: int = 0
     samples: int = 0
-    commands_sent: int = 0
+    frames_sent: int = 0
     # the last hour's status lines at the default log_interval (bounded: a daemon runs for months)
     latency_reports: deque[tuple[int, float, float, float]] = field(
         default_factory=lambda: deque(maxlen=720)
@@ -54,14 +55,14 @@ class Daemon:
         notifier: Notifier | None = None,
     ) -> None:
         self.drive = drive
-        self.profile = make_profile(drive.service.wire, drive.source)
+        self.protocol = make_protocol(drive.service.wire, drive.source)
+        self.host = make_host(drive.service.wire, drive.source)
         reference = make_reference(
             drive.service.reference, drive.sample_time_s, drive.control.input_delay_samples
         )
-        self.controller = Controller(drive, self.profile, reference)
-        p = self.profile
+        self.controller = Controller(drive, self.protocol, self.host, reference)
         self.transport = transport or Transport.open(
-            drive.service.can, [p.feedback_id, p.setpoint_id]
+            drive.service.can, list(self.controller.receive_ids)
         )
         self.stop = stop or threading.Event()
         self.stats = RunStats()
@@ -80,14 +81,15 @@ class Daemon:
         latency = self.latency
         clock = time.perf_counter
         monotonic = time.monotonic
-        p = self.profile
+        p = self.protocol
         log.info(
-            "started: bus %s, node %d, feedback 0x%03X -> command 0x%03X, Ts %.4g s, "
+            "started: bus %s, %s protocol node %d, receives %s, sends %s, Ts %.4g s, "
             "estimator %s, input_delay_samples %d, %s",
             transport.name,
+            p.name,
             p.node_id,
-            p.feedback_id,
-            p.command_id,
+            _ids(p.receive_ids),
+            _ids(p.send_ids),
             ts,
             self.drive.estimator.kind,
             self.drive.control.input_delay_samples,
@@ -126,13 +128,12 @@ class Daemon:
                     t_rx = clock()
                     stats.frames_received += 1
                     if not frame.is_error:
-                        out, sample = controller.on_frame(
+                        out, sample, notes = controller.on_frame(
                             frame.can_id, frame.data, monotonic() - start
                         )
                         deadline = monotonic() + ts
                         for can_id, data in out:
-                            if transport.send(can_id, data, deadline):
-                                stats.commands_sent += can_id == p.command_id
+                            stats.frames_sent += transport.send(can_id, data, deadline)
                         latency_us = (clock() - t_rx) * 1e6
                         # the slack: everything below is off the receive-to-send path
                         if sample is not None:
@@ -144,16 +145,16 @@ class Daemon:
                             can_log.write(frame.can_id, frame.data, frame.timestamp_s, True)
                             for can_id, data in out:
                                 can_log.write(can_id, data, time.time(), False)
+                        if notes:
+                            _log_notes(notes)
                 now = monotonic()
-                for can_id, data in controller.tick(now - start):  # feedback timeout
-                    transport.send(can_id, data, now + ts)
+                # the protocol's clock (heartbeats, bring-up) and the feedback timeout
+                self._apply(controller.tick(now - start), now + ts, can_log)
                 if transport.state != bus_state:
                     bus_state = transport.state
                     log.warning("bus state: %s", bus_state)
-                    for can_id, data in controller.on_bus_state(bus_state == BusState.ACTIVE):
-                        transport.send(can_id, data, now + ts)
-                if controller.events:
-                    _log_events(controller.events)
+                    ok = bus_state == BusState.ACTIVE
+                    self._apply(controller.on_bus_state(ok, now - start), now + ts, can_log)
                 if telemetry is not None:
                     telemetry.maybe_flush(now)
                 if now - last_gc >= GC_EVERY_S:
@@ -164,7 +165,7 @@ class Daemon:
                     self._status_line(now - start)
         finally:
             notifier.stopping()
-            self._shutdown(ts, can_log)
+            self._shutdown(ts, can_log, start)
             if telemetry is not None:
                 telemetry.close()
                 log.info("telemetry: %d rows in %s", telemetry.rows_written, telemetry.path)
@@ -174,11 +175,23 @@ class Daemon:
             gc.unfreeze()
         return 0
 
+    def _apply(self, handled: Handled, deadline: float, can_log: CanLog | None) -> None:
+        """Off the per-sample path (a timeout, the protocol's own clock): send, then log."""
+        self._send(handled.frames, deadline, can_log)
+        if handled.notes:
+            _log_notes(handled.notes)
+
+    def _send(self, frames: list[Frame], deadline: float, can_log: CanLog | None) -> None:
+        for can_id, data in frames:
+            self.stats.frames_sent += self.transport.send(can_id, data, deadline)
+            if can_log is not None:
+                can_log.write(can_id, data, time.time(), False)
+
     def _status_line(self, elapsed_s: float) -> None:
         n, p50, p99, peak = self.latency.summary()
         self.stats.latency_reports.append((n, p50, p99, peak))
         est = self.controller.loop.estimator
-        rejected = sum(self.profile.rejected().values())
+        rejected = sum(self.protocol.rejected().values()) + sum(self.host.rejected().values())
         state = "running" if self.controller.running else "waiting for the drive"
         self.notifier.status(
             f"{state}, {n / self.drive.service.log_interval_s:.1f} samples/s, "
@@ -201,30 +214,24 @@ class Daemon:
             self.transport.state,
         )
 
-    def _shutdown(self, ts: float, can_log: CanLog | None) -> None:
-        """Zero torque, enable off, twice a sample apart."""
+    def _shutdown(self, ts: float, can_log: CanLog | None, start: float) -> None:
+        """Zero torque and the drive disabled (the protocol's frames), twice a sample apart."""
         for i in range(2):
-            can_id, data = self.controller.stop_frame()
-            self.transport.send(can_id, data, time.monotonic() + ts)
-            if can_log is not None:
-                can_log.write(can_id, data, time.time(), False)
+            now = time.monotonic()
+            self._send(list(self.controller.stop_frames(now - start)), now + ts, can_log)
             if i == 0:
                 time.sleep(ts)
-        log.info("stopped: zero torque, enable off sent twice")
+        log.info("stopped: zero torque, drive disabled (sent twice)")
 
 
-def _log_events(events: list[str]) -> None:
-    """One line per event, once: errors at ERROR, stops, faults and warnings at WARNING, the
-    rest at INFO."""
-    for event in events:
-        if event.startswith("error"):
-            level = logging.ERROR
-        elif event.startswith("warning") or "-> SAFE_STOP" in event or "-> FAULT" in event:
-            level = logging.WARNING
-        else:
-            level = logging.INFO
-        log.log(level, "%s", event)
-    events.clear()
+def _log_notes(notes: list[Note]) -> None:
+    """One line per note, at its severity."""
+    for note in notes:
+        log.log(note.severity, "%s", note.text)
+
+
+def _ids(ids: tuple[int, ...]) -> str:
+    return ", ".join(f"0x{i:03X}" for i in ids)
 
 
 def _test_stall_after() -> float | None:

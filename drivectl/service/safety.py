@@ -3,21 +3,28 @@
 No I/O; time is an argument.  ``Safety`` is owned by the Controller, which
 asks it per feedback sample what to send (``shape_command``) and on every
 loop iteration whether the feedback has timed out (``tick``).
+
+A trigger goes through ``fire``: the table (``core.supervisor``) decides the
+transition and ``_carry_out`` does what its ``Action`` says to the loop (the
+estimator's mode, the PI's bumpless start, the stop ramp).  The bus side of
+TORQUE_OFF (the protocol's disable frames) is the Controller's, from the
+transitions it finds in ``reports``.
 """
 
 from __future__ import annotations
 
 import math
 from enum import IntEnum
+from typing import NamedTuple
 
-from drivectl.codec import DriveFeedback
 from drivectl.config import DriveConfig
 from drivectl.core.fallback import FallbackPi, PiGains, gains_from_model
 from drivectl.core.law import shape
-from drivectl.core.loop import AdaptiveLoop, StepResult
+from drivectl.core.loop import AdaptiveLoop, Mode, StepResult
 from drivectl.core.monitors import BoundContact, EventRate, Excitation, WindowedRms, WindowedShare
-from drivectl.core.supervisor import State, Supervisor, Trigger
+from drivectl.core.supervisor import Action, State, Supervisor, Trigger
 from drivectl.core.zoh import DiscretePlant
+from drivectl.protocols.base import DriveState, DriveStatus, Note, Severity
 
 
 class FaultCode(IntEnum):  # ControllerStatus.FaultCode
@@ -42,6 +49,18 @@ class Flag(IntEnum):  # bits of the telemetry's "monitors" column
     STALE_SETPOINT = 16
 
 
+class Transitioned(NamedTuple):
+    """A transition the table made, with the fault code it set."""
+
+    before: State
+    trigger: Trigger
+    after: State
+    action: Action
+    code: FaultCode
+
+
+TORQUE_OFF_STATES = (State.SAFE_STOP, State.FAULT)
+
 # enum members as module constants: a class attribute lookup costs ~0.2 us per sample here
 _ADAPTIVE = State.ADAPTIVE
 _FALLBACK = State.FALLBACK
@@ -49,6 +68,7 @@ _STOPPING = State.STOPPING
 _RESIDUAL = int(Flag.RESIDUAL)
 _BOUND_CONTACT = int(Flag.BOUND_CONTACT)
 _SATURATION_FREEZE = int(Flag.SATURATION_FREEZE)
+_FAULTED = DriveStatus.FAULTED
 
 
 class Safety:
@@ -83,11 +103,13 @@ class Safety:
         self.flags = 0
         self.min_eigenvalue = 0.0
         self.last_feedback_s: float | None = None
-        self.last_feedback: DriveFeedback | None = None
+        self.last_velocity_rad_s: float | None = None
+        self.drive_state = DriveState(DriveStatus.STARTING, 0, "no word from the drive yet")
+        self._drive_faulted = False  # drive_state.status is FAULTED (read per sample)
         self.bus_ok = True
         self._stop_ref = 0.0
         self._stop_since_s = 0.0
-        self._stop_pending = False
+        self._adopt: DiscretePlant | None = None  # TRUST: the learner's estimates, or None
         self._u_prev_sent = 0.0
         self._u_good = 0.0
         self._since_outlier = 0
@@ -98,7 +120,8 @@ class Safety:
         self.shadow_bound = self._new_bound()
         self._shadow_good = 0
         self.adaptation_blocked = False  # the configured model is known wrong: no ADAPTIVE
-        self.events: list[str] = []
+        # what happened, in order: taken by the Controller after each call
+        self.reports: list[Transitioned | Note] = []
 
     # -- triggers
 
@@ -106,8 +129,15 @@ class Safety:
     def state(self) -> State:
         return self.supervisor.state
 
-    def fire(self, trigger: Trigger, code: FaultCode | None = None) -> bool:
-        """Apply a trigger if the table allows it now; log the transition."""
+    def fire(
+        self,
+        trigger: Trigger,
+        code: FaultCode | None = None,
+        reference: float = 0.0,
+        y: float = 0.0,
+    ) -> bool:
+        """Apply a trigger if the table allows it now and carry out its action; ``reference``
+        and ``y``: the sample's, where the action starts a controller from them."""
         inputs = {"ramp_mode": self.cfg.stop_mode == "ramp", "cause_gone": self.cause_gone()}
         if not self.supervisor.allowed(trigger, inputs):
             return False
@@ -117,26 +147,40 @@ class Safety:
             self.fault_code = code
         elif t.target in (State.INIT, State.ADAPTIVE):
             self.fault_code = FaultCode.NONE
-        if t.target is State.STOPPING and before is not State.STOPPING:
-            self._stop_pending = True
-        if before is State.FALLBACK and t.target is not State.FALLBACK:
-            self.loop.shadow = None  # the background learner lives only in FALLBACK
         if t.target is not before:
-            self.events.append(
-                f"supervisor: {before.name} -> {t.target.name} on {trigger.value} "
-                f"(fault code {self.fault_code.name}): {t.action.value}"
-            )
+            self.reports.append(Transitioned(before, trigger, t.target, t.action, self.fault_code))
+        self._carry_out(t.action, before, t.target, reference, y)
         return True
+
+    def _carry_out(
+        self, action: Action, before: State, after: State, reference: float, y: float
+    ) -> None:
+        """The one place a transition's action is done (to the loop; the Controller sends the
+        protocol's frames for TORQUE_OFF)."""
+        loop = self.loop
+        if action is Action.RUN_ADAPTIVE:
+            if before is _FALLBACK:
+                self._adaptive_again()
+            loop.set_mode(Mode.ADAPT)
+        elif action is Action.RUN_FALLBACK:
+            self._start_fallback(reference, y)
+        elif action is Action.RAMP_DOWN:
+            if before is not _STOPPING:
+                self._begin_stop(y)
+            if loop.mode is Mode.BACKGROUND:
+                loop.set_mode(Mode.FROZEN)  # the learner lives only in FALLBACK
+        elif action is Action.TORQUE_OFF:
+            # torque off: learn nothing from coasting data that may be what tripped it
+            loop.set_mode(Mode.FROZEN)
 
     def cause_gone(self, now_s: float | None = None) -> bool:
         cause = self.supervisor.cause
-        fb = self.last_feedback
         if cause is Trigger.FEEDBACK_LOST:
             return self.last_feedback_s is not None and (
                 now_s is None or now_s - self.last_feedback_s <= self.timeout_s
             )
         if cause is Trigger.DRIVE_FAULT:
-            return fb is not None and not fb.drive_fault
+            return not self._drive_faulted
         if cause is Trigger.BUS_FAULT:
             return self.bus_ok
         if cause is Trigger.INVALID_FLOOD:
@@ -144,7 +188,8 @@ class Safety:
                 self.invalid.count(now_s if now_s is not None else 0.0) <= self.cfg.invalid_frames
             )
         if cause is Trigger.OVERSPEED:
-            return fb is not None and abs(fb.velocity_rad_s) <= self.cfg.max_speed_rad_s
+            v = self.last_velocity_rad_s
+            return v is not None and abs(v) <= self.cfg.max_speed_rad_s
         return True
 
     def on_invalid(self, now_s: float, count: int) -> None:
@@ -163,25 +208,31 @@ class Safety:
             return self.fire(Trigger.FEEDBACK_LOST, FaultCode.FEEDBACK_TIMEOUT)
         return False
 
-    def on_feedback(self, fb: DriveFeedback, now_s: float) -> None:
+    def on_drive_state(self, state: DriveState) -> None:
+        self.drive_state = state
+        self._drive_faulted = state.status is _FAULTED
+        if self._drive_faulted:
+            self.fire(Trigger.DRIVE_FAULT, FaultCode.DRIVE)
+
+    def on_sample(self, velocity: float, now_s: float) -> None:
+        """A feedback sample arrived: the drive's fault (its latest state) and the speed."""
         self.last_feedback_s = now_s
-        self.last_feedback = fb
-        velocity, _, drive_fault, watchdog_tripped, _, _, _ = fb
-        if drive_fault or watchdog_tripped:
+        self.last_velocity_rad_s = velocity
+        if self._drive_faulted:
             self.fire(Trigger.DRIVE_FAULT, FaultCode.DRIVE)
         speed = abs(velocity)
         if speed > self._overspeed_rad_s:
             self.fire(Trigger.OVERSPEED, FaultCode.OVERSPEED)
         elif speed > self.cfg.max_speed_rad_s and self.state in (State.ADAPTIVE, State.FALLBACK):
-            self.fire(Trigger.STOP, FaultCode.SPEED_LIMIT)
+            self.fire(Trigger.STOP, FaultCode.SPEED_LIMIT, y=velocity)
 
     def request_reset(self, now_s: float) -> bool:
         if self.state in (State.SAFE_STOP, State.FAULT) and self.cause_gone(now_s):
             return self.fire(Trigger.RESET)
         return False
 
-    def request_stop(self) -> None:
-        self.fire(Trigger.STOP, FaultCode.STOP_REQUESTED)
+    def request_stop(self, y: float) -> None:
+        self.fire(Trigger.STOP, FaultCode.STOP_REQUESTED, y=y)
 
     # -- the command of each state
 
@@ -190,18 +241,17 @@ class Safety:
         on the initial estimates, frozen, until they prove good for ``trust_time``) or with
         adaptation blocked."""
         if self.fire(Trigger.START):
-            self.loop.estimator.frozen = False
             if self.adaptation_blocked:
-                self._enter_fallback(FaultCode.DELAY_MISMATCH, 0.0, 0.0)
+                self.fire(Trigger.DISTRUST, FaultCode.DELAY_MISMATCH)
             elif self.cfg.start_mode == "fallback":
-                self._enter_fallback(None, 0.0, 0.0)
+                self.fire(Trigger.DISTRUST)
 
     def block_adaptation(self) -> None:
         """The configured model is known wrong (the drive announces another input delay):
         FALLBACK from now on (or from the start), never back to ADAPTIVE in this run."""
         self.adaptation_blocked = True
         if self.state is _ADAPTIVE:
-            self._enter_fallback(FaultCode.DELAY_MISMATCH, 0.0, 0.0)
+            self.fire(Trigger.DISTRUST, FaultCode.DELAY_MISMATCH)
 
     def shape_command(self, res: StepResult, reference: float, y: float) -> float:
         """The command to send for this sample, given the adaptive law's candidate."""
@@ -209,8 +259,6 @@ class Safety:
         self._monitor(res, reference, y)
         state = self.supervisor.state
         u_prev = self._u_prev_sent
-        if state is _STOPPING and self._stop_pending:
-            self._begin_stop(y)
         if state is _ADAPTIVE and before is not _FALLBACK:
             u = res.command
         elif state is _FALLBACK or state is _ADAPTIVE:
@@ -225,7 +273,7 @@ class Safety:
             self._stop_since_s += self.ts
             standstill = self._stop_ref == 0.0 and abs(y) < self.cfg.standstill_rad_s
             if standstill or self._stop_since_s > self.cfg.stop_timeout_s:
-                self.fire(Trigger.STOPPED)
+                self.fire(Trigger.STOPPED, y=y)
                 u = 0.0
         else:
             u = 0.0
@@ -252,14 +300,14 @@ class Safety:
             # estimates the projection touched lately, or on a face: no model to fall back
             # on, however well they predict at one operating point
             pinned = bound.share > 0.0 or bound.pinned(a_hat, b_hat, d_hat)
-            est = self.loop.estimator
-            frozen = share > cfg.saturation_share
-            if frozen:
+            if share > cfg.saturation_share:
                 flags |= _SATURATION_FREEZE
-            est.frozen = frozen
+                self.loop.set_mode(Mode.HOLD)
+            else:
+                self.loop.set_mode(Mode.ADAPT)
             if flags & (_RESIDUAL | _BOUND_CONTACT):
                 code = FaultCode.RESIDUAL if flags & _RESIDUAL else FaultCode.BOUND_CONTACT
-                self._enter_fallback(code, reference, y)
+                self.fire(Trigger.DISTRUST, code, reference, y)
             else:
                 # trusted: the last estimates and command after a whole residual window
                 # without a prediction error over half the threshold
@@ -289,54 +337,56 @@ class Safety:
             if self.adaptation_blocked:
                 pass  # whatever the estimates predict: the model's structure is wrong
             elif self._good > self._trust_limit:
-                self._leave_fallback(None)  # the frozen estimates predict well again
+                self._adopt = None  # the frozen estimates predict well again
+                self.fire(Trigger.TRUST)
             elif shadow is not None and self._shadow_good > self._trust_limit:
-                self._leave_fallback(shadow.theta)  # the learner's do
+                self._adopt = shadow.theta  # the learner's do
+                self.fire(Trigger.TRUST)
         self.flags = flags
 
-    def _enter_fallback(self, code: FaultCode | None, reference: float, y: float) -> None:
-        """Freeze the estimator at the last trusted estimates (the samples that tripped the
-        monitor may already have pulled it) and start the PI from the last good command;
-        with ``fallback_learning`` a copy of it, unfrozen, learns in the background."""
-        if self.fire(Trigger.DISTRUST, code):
-            est = self.loop.estimator
-            est.reset(DiscretePlant(*self.trusted))
-            est.frozen = True
-            self.pi.gains = self._gains()
-            self.pi.bumpless(self._u_good, reference, y)
-            self._good = 0
-            if self.cfg.fallback_learning and not self.adaptation_blocked:
-                # (blocked, nothing it learns could be used: no learner to run every sample)
-                learner = est.copy()
-                learner.frozen = False
-                self.loop.shadow = learner
-                self.shadow_residual = WindowedRms(self._window)
-                self.shadow_bound = self._new_bound()
-                self._shadow_good = 0
+    def _start_fallback(self, reference: float, y: float) -> None:
+        """RUN_FALLBACK: freeze the estimator at the last trusted estimates (the samples that
+        tripped the monitor may already have pulled it) and start the PI from the last good
+        command; with ``fallback_learning`` a copy of it learns in the background."""
+        loop = self.loop
+        loop.estimator.reset(DiscretePlant(*self.trusted))
+        self.pi.gains = self._gains()
+        self.pi.bumpless(self._u_good, reference, y)
+        self._good = 0
+        if self.cfg.fallback_learning and not self.adaptation_blocked:
+            # (blocked, nothing it learns could be used: no learner to run every sample)
+            loop.set_mode(Mode.BACKGROUND)
+            self.shadow_residual = WindowedRms(self._window)
+            self.shadow_bound = self._new_bound()
+            self._shadow_good = 0
+        else:
+            loop.set_mode(Mode.FROZEN)
 
-    def _leave_fallback(self, theta: DiscretePlant | None) -> None:
-        """Back to ADAPTIVE: the frozen estimates (None) or the learner's, unfrozen."""
-        if self.fire(Trigger.TRUST):
-            est = self.loop.estimator
-            if theta is not None:
-                est.reset(theta)
-                # its predictions earned the trust: its residual window is the loop's now
-                self.residual = self.shadow_residual
-                self.shadow_residual = WindowedRms(self._window)
-                self.bound = self.shadow_bound
-                self.shadow_bound = self._new_bound()
-                self.trusted = (theta.a, theta.b, theta.d)
-                self.events.append(
-                    f"supervisor: adaptive again with the estimates learnt in fallback "
-                    f"a {theta.a:.5g} b {theta.b:.5g} d {theta.d:.5g}"
-                )
-            else:
-                self.bound = self._new_bound()  # the frozen estimates' window is long past
-            est.frozen = False
+    def _adaptive_again(self) -> None:
+        """RUN_ADAPTIVE from FALLBACK: the frozen estimates (``_adopt`` None) or the
+        learner's."""
+        theta = self._adopt
+        self._adopt = None
+        if theta is None:
+            self.bound = self._new_bound()  # the frozen estimates' window is long past
+            return
+        self.loop.estimator.reset(theta)
+        # its predictions earned the trust: its residual window is the loop's now
+        self.residual = self.shadow_residual
+        self.shadow_residual = WindowedRms(self._window)
+        self.bound = self.shadow_bound
+        self.shadow_bound = self._new_bound()
+        self.trusted = (theta.a, theta.b, theta.d)
+        self.reports.append(
+            Note(
+                Severity.INFO,
+                f"supervisor: adaptive again with the estimates learnt in fallback "
+                f"a {theta.a:.5g} b {theta.b:.5g} d {theta.d:.5g}",
+            )
+        )
 
     def _begin_stop(self, y: float) -> None:
         """The SS1-like ramp: from the present speed to zero at stop_decel, through the PI."""
-        self._stop_pending = False
         self._stop_ref = y
         self._stop_since_s = 0.0
         self.pi.gains = self._gains()

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from drivectl.config import DriveConfig, Scenario, load_drive_config, load_scenario
 from drivectl.core.estimators import NormalizedGradient
-from drivectl.core.loop import AdaptiveLoop, LoopSettings, StepResult
+from drivectl.core.loop import AdaptiveLoop, LoopSettings, Mode, StepResult
 from drivectl.core.reference import ReferenceProfile, Segment, Sine, Sines
 from drivectl.core.reference_model import ReferenceModel
 from drivectl.core.zoh import DiscretePlant, ParameterBox, discretize
@@ -198,3 +198,43 @@ def test_step_is_observe_then_command(ys: list[float], delay: int) -> None:
         two = split.command(y, r)
         assert [v for v in one if v == v] == [v for v in two if v == v]  # nan-free fields equal
         assert [v != v for v in one] == [v != v for v in two]
+
+
+def test_the_mode_sets_the_estimator_and_its_background_learner() -> None:
+    est = NormalizedGradient(0.55, 1.0, 0.0, BOX, DiscretePlant(0.8, 0.35, 0.0))
+    loop = AdaptiveLoop(LoopSettings(ReferenceModel(0.9, 0.1), 5.0, 0.05), est)
+    assert loop.mode is Mode.ADAPT and not est.frozen and loop.shadow is None
+    loop.set_mode(Mode.BACKGROUND)
+    learner = loop.shadow
+    assert est.frozen and learner is not None and not learner.frozen
+    assert learner.theta == est.theta and learner is not est
+    for k in range(20):
+        loop.step(math.sin(0.4 * k), 1.0)
+    assert est.theta == DiscretePlant(0.8, 0.35, 0.0)  # held
+    assert learner.theta != est.theta  # learnt from the same regressions
+    loop.set_mode(Mode.HOLD)
+    assert est.frozen and loop.shadow is None
+    loop.set_mode(Mode.ADAPT)
+    assert not est.frozen
+
+
+def test_only_the_loop_writes_an_estimators_frozen_flag() -> None:
+    import ast
+
+    package = Path(__file__).resolve().parents[2] / "drivectl"
+    writers = set()
+    for path in package.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            targets = node.targets if isinstance(node, ast.Assign) else []
+            for t in targets:
+                if isinstance(t, ast.Attribute) and t.attr in ("frozen", "shadow"):
+                    root = t.value
+                    while isinstance(root, ast.Attribute):
+                        root = root.value
+                    own = isinstance(root, ast.Name) and root.id in ("self", "twin")
+                    if not own or path.parent.name != "core":
+                        writers.add(f"{path.relative_to(package)}:{node.lineno}")
+    # the loop sets its estimator's and its learner's; an estimator sets its own (its
+    # copies' in copy(), its inner estimator's); nothing else does
+    assert writers, "the scan sees the loop's own write of its learner's flag"
+    assert all(w.startswith("core/loop.py:") for w in writers), writers

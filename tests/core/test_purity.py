@@ -1,4 +1,5 @@
-"""drivectl.core is pure: no I/O, no clock, no threads, no logging, no globals written."""
+"""drivectl.core and drivectl.protocols are pure: no I/O, no clock, no threads, no logging,
+no globals written."""
 
 from __future__ import annotations
 
@@ -7,12 +8,14 @@ from pathlib import Path
 
 import pytest
 
-CORE = Path(__file__).resolve().parents[2] / "drivectl" / "core"
+PACKAGE = Path(__file__).resolve().parents[2] / "drivectl"
+CORE = PACKAGE / "core"
+PURE = sorted([*CORE.glob("*.py"), *(PACKAGE / "protocols").glob("*.py")])
 FORBIDDEN_MODULES = {"can", "yaml", "os", "time", "threading", "logging", "socket", "sys", "random"}
 FORBIDDEN_CALLS = {"open", "print", "input", "exec", "eval"}
 
 
-@pytest.mark.parametrize("path", sorted(CORE.glob("*.py")), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", PURE, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_core_module_is_pure(path: Path) -> None:
     tree = ast.parse(path.read_text(), filename=str(path))
     for node in ast.walk(tree):
@@ -32,3 +35,7 @@ def test_core_module_is_pure(path: Path) -> None:
 
 def test_the_scan_sees_the_modules() -> None:
     assert {p.name for p in CORE.glob("*.py")} >= {"zoh.py", "estimators.py", "law.py", "loop.py"}
+
+
+def test_the_scan_sees_the_protocols() -> None:
+    assert {p.name for p in PURE} >= {"base.py", "drivectl.py", "registry.py"}

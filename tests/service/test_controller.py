@@ -10,7 +10,10 @@ from drivectl.codec import DrivectlProfile, DriveFeedback, Setpoint, compile_dbc
 from drivectl.config import DriveConfig, load_drive_config
 from drivectl.core.reference import Constant, ReferenceProfile, Segment
 from drivectl.core.supervisor import State
-from drivectl.service.controller import Controller, Sample
+from drivectl.protocols.base import Note, Severity
+from drivectl.protocols.drivectl import DrivectlProtocol
+from drivectl.service.controller import Controller, Handled, Sample
+from drivectl.service.host import HostLink
 from drivectl.service.reference_source import ProfileReference, SetpointReference
 from drivectl.service.safety import FaultCode
 
@@ -37,9 +40,19 @@ class Wire:
             if setpoints
             else ProfileReference(STEP, 0.02, drive.control.input_delay_samples)
         )
-        self.ctl = Controller(drive, DrivectlProfile(LAYOUTS, 1), ref)
+        self.protocol = DrivectlProtocol(DrivectlProfile(LAYOUTS, 1))
+        self.ctl = Controller(drive, self.protocol, HostLink(DrivectlProfile(LAYOUTS, 1)), ref)
         self.host = DrivectlProfile(LAYOUTS, 1)
         self.samples: list[Sample] = []  # what the feedback frames made, in order
+        self.notes: list[Note] = []  # every note of every call, in order
+
+    def frame(self, can_id: int, data: bytes, t: float) -> Handled:
+        handled = self.ctl.on_frame(can_id, data, t)
+        self.notes += handled.notes
+        return handled
+
+    def texts(self, severity: Severity | None = None) -> list[str]:
+        return [n.text for n in self.notes if severity is None or n.severity is severity]
 
     def feed(self, y: float = 0.0, enabled: bool = True, t: float = 0.0, **flags: bool):  # type: ignore[no-untyped-def]
         fb = DriveFeedback(
@@ -51,7 +64,7 @@ class Wire:
             flags.get("delay", 0),
             0,
         )
-        out, sample = self.ctl.on_frame(0x181, self.drive_side.encode_feedback(fb), t)
+        out, sample, _ = self.frame(0x181, self.drive_side.encode_feedback(fb), t)
         if sample is not None:
             self.samples.append(sample)
         return [self.drive_side.decode_command(i, d) for i, d in out if i == 0x201]
@@ -59,7 +72,7 @@ class Wire:
 
 def test_no_torque_before_the_drive_reports_enabled() -> None:
     w = Wire()
-    assert w.ctl.on_frame(0x201, b"\x00" * 8, 0.0) == ([], None)  # not a feedback id: nothing
+    assert w.ctl.on_frame(0x201, b"\x00" * 8, 0.0) == ([], None, [])  # not ours: nothing
     (cmd,) = w.feed(enabled=False)
     assert cmd is not None and cmd.enable and cmd.torque_nm == 0.0
     assert not w.samples
@@ -86,7 +99,9 @@ def test_a_drive_fault_or_watchdog_is_acknowledged_with_enable_off() -> None:
     assert not w.ctl.running
     assert w.ctl.safety.state is State.SAFE_STOP
     assert w.ctl.safety.fault_code is FaultCode.DRIVE
-    assert any("ADAPTIVE -> SAFE_STOP on drive_fault" in e for e in w.ctl.events)
+    (stop,) = [t for t in w.texts(Severity.WARNING) if "ADAPTIVE -> SAFE_STOP" in t]
+    assert stop.startswith("supervisor: ADAPTIVE -> SAFE_STOP on drive_fault")
+    assert stop.endswith("(drive: the drive's command watchdog expired)")
 
 
 def test_status_frames_at_the_configured_rate() -> None:
@@ -107,8 +122,8 @@ def test_another_delay_announced_by_the_drive_holds_fallback() -> None:
     for k in range(300):  # 6 s: three times the trust time
         w.feed(y=0.01 * k, t=0.02 * k, delay=1)
     assert any(
-        e.startswith("error: control.input_delay_samples is 0 but the drive announces 1")
-        for e in w.ctl.events
+        e.startswith("control.input_delay_samples is 0 but the drive announces 1")
+        for e in w.texts(Severity.ERROR)
     )
     assert w.ctl.safety.state is State.FALLBACK
     assert w.ctl.safety.fault_code is FaultCode.DELAY_MISMATCH
@@ -119,7 +134,7 @@ def test_another_delay_is_only_a_warning_with_delay_mismatch_warn() -> None:
     safety = dataclasses.replace(DRIVE.service.safety, delay_mismatch="warn")
     w = Wire(dataclasses.replace(DRIVE, service=dataclasses.replace(DRIVE.service, safety=safety)))
     w.feed(delay=1)
-    assert any(e.startswith("warning: control.input_delay_samples is 0") for e in w.ctl.events)
+    assert any(e.startswith("control.input_delay_samples is 0") for e in w.texts(Severity.WARNING))
     assert w.ctl.safety.state is State.ADAPTIVE
 
 
@@ -132,13 +147,13 @@ def test_a_lost_frame_drops_the_broken_regression() -> None:
     sample = w.ctl.on_frame(0x181, w.drive_side.encode_feedback(fb), 0.06).sample
     assert sample is not None
     assert math.isnan(sample.result.prediction_error)
-    assert w.ctl.profile.feedback_lost == 1
+    assert w.protocol.codec.feedback_lost == 1
 
 
 def test_bad_frames_send_nothing_and_are_counted() -> None:
     w = Wire()
-    assert w.ctl.on_frame(0x181, b"\x00" * 8, 0.0) == ([], None)
-    assert w.ctl.profile.rejected()["DriveFeedback.bad_crc"] == 1
+    assert w.ctl.on_frame(0x181, b"\x00" * 8, 0.0) == ([], None, [])
+    assert w.ctl.protocol.rejected() == {"DriveFeedback.bad_crc": 1}
 
 
 def test_stale_setpoint_holds_then_ramps_to_zero() -> None:
@@ -162,11 +177,11 @@ def test_safe_stop_is_left_by_a_reset_once_the_drive_fault_is_gone() -> None:
     w.feed(t=0.0)
     w.feed(t=0.02, fault=True)
     assert w.ctl.safety.state is State.SAFE_STOP
-    w.ctl.on_frame(0x301, reset_frame(w), 0.03)
+    w.frame(0x301, reset_frame(w), 0.03)
     assert w.ctl.safety.state is State.SAFE_STOP  # the fault bit is still set
     (cmd,) = w.feed(t=0.04)  # fault gone; still latched: zero torque, enable off
     assert cmd is not None and (cmd.torque_nm, cmd.enable) == (0.0, False)
-    w.ctl.on_frame(0x301, reset_frame(w), 0.05)
+    w.frame(0x301, reset_frame(w), 0.05)
     assert w.ctl.safety.state is State.INIT
     w.feed(t=0.06)
     assert w.ctl.safety.state is State.ADAPTIVE
@@ -175,16 +190,19 @@ def test_safe_stop_is_left_by_a_reset_once_the_drive_fault_is_gone() -> None:
 def test_feedback_timeout_sends_zero_torque_from_tick_and_recovers_after_reset() -> None:
     w = Wire()
     w.feed(t=0.0)
-    assert w.ctl.tick(0.05) == []  # within 3 periods
-    out = w.ctl.tick(0.07)
+    assert w.ctl.tick(0.05) == ([], None, [])  # within 3 periods
+    out, _, notes = w.ctl.tick(0.07)
     assert len(out) == 1
+    assert [n.severity for n in notes] == [Severity.WARNING]
     cmd = w.drive_side.decode_command(*out[0])
     assert cmd is not None and (cmd.torque_nm, cmd.enable) == (0.0, False)
     assert w.ctl.safety.state is State.SAFE_STOP
-    assert w.ctl.tick(0.09) == []  # once
-    assert not w.ctl.reset(0.10)  # no fresh feedback yet
+    assert w.ctl.tick(0.09) == ([], None, [])  # once
+    w.ctl.reset(0.10)
+    assert w.ctl.safety.state is State.SAFE_STOP  # no fresh feedback yet
     w.feed(t=0.11)
-    assert w.ctl.reset(0.12)
+    w.ctl.reset(0.12)
+    assert w.ctl.safety.state is State.INIT
     w.feed(t=0.13)
     assert w.ctl.safety.state is State.ADAPTIVE
 
@@ -196,8 +214,9 @@ def test_an_invalid_frame_flood_latches_fault_until_the_window_has_passed() -> N
         w.ctl.on_frame(0x181, b"\x00" * 8, 0.02 * (i + 1))
     assert w.ctl.safety.state is State.FAULT
     w.feed(t=0.2)
-    assert not w.ctl.reset(0.3)  # six in the last second: the cause is not gone
-    assert w.ctl.reset(1.5)
+    w.ctl.reset(0.3)
+    assert w.ctl.safety.state is State.FAULT  # six in the last second: the cause is not gone
+    w.ctl.reset(1.5)
     assert w.ctl.safety.state is State.INIT
 
 
@@ -252,3 +271,14 @@ def test_drivectl_reset_reaches_the_daemon_over_the_bus(tmp_path: Path) -> None:
     for f in frames:
         w.ctl.on_frame(f.can_id, f.data, 0.05)
     assert w.ctl.safety.state is State.INIT
+
+
+def test_notes_carry_their_severity() -> None:
+    w = Wire()
+    w.feed(t=0.0)
+    w.feed(t=0.02, fault=True)
+    assert (Severity.INFO, "drive enabled: adaptive loop running") in w.notes
+    fault = "drive drivectl node 1: the drive reports a fault (code 0x1)"
+    assert (Severity.WARNING, fault) in w.notes
+    supervisor = [n.severity for n in w.notes if n.text.startswith("supervisor:")]
+    assert supervisor == [Severity.INFO, Severity.WARNING]  # INIT -> ADAPTIVE -> SAFE_STOP

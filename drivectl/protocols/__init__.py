@@ -1,0 +1,1 @@
+"""Drive protocols: pure, one module per protocol, behind ``base.DriveProtocol``."""

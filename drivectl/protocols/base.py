@@ -1,0 +1,128 @@
+"""The seam between the controller and a drive's CAN protocol: typed events in, intents out.
+
+A protocol object is pure and sans-I/O (as h11 is): the caller hands it each received
+frame with its time and takes typed events back; it asks for what it wants done (enable,
+torque, disable, clear faults, emergency stop) and takes the frames that do it.  The
+protocol keeps what only it knows: counters and CRCs, heartbeats, the drive's state
+machine, a bring-up that takes several round trips, its own timeouts (``poll``).  The
+controller sees samples, drive states, rejections and notes, never a frame's layout.
+
+Intents are idempotent: ``enable`` asked every sample while the drive comes up sends the
+bring-up's frames once and then waits for the drive to confirm (a ``DriveState``).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from enum import IntEnum, StrEnum
+from typing import NamedTuple, Protocol
+
+Frame = tuple[int, bytes]
+
+
+class Severity(IntEnum):
+    """How much a note matters; the values are the logging module's levels."""
+
+    INFO = 20
+    WARNING = 30
+    ERROR = 40
+
+
+class DriveStatus(StrEnum):
+    STARTING = "starting"  # no word from the drive yet, or its bring-up is under way
+    READY = "ready"  # talking, not enabled (no torque)
+    ENABLED = "enabled"  # applies our torque commands
+    FAULTED = "faulted"  # the drive's own error, an unrequested disable, or a lost drive
+
+
+class Feedback(NamedTuple):
+    """One sample: the drive's velocity and when its frame arrived."""
+
+    velocity_rad_s: float
+    time_s: float
+    lost: int  # samples the protocol knows were lost just before this one (0: none)
+
+
+class DriveState(NamedTuple):
+    """The drive's state changed (sent on a change only)."""
+
+    status: DriveStatus
+    code: int  # the drive's own error code (0: none)
+    text: str  # the code decoded by name, or why the state changed
+
+
+class Rejected(NamedTuple):
+    """A frame on one of the protocol's ids that failed its checks."""
+
+    message: str
+    reason: str
+    frames: int  # how many (one, unless a protocol batches them)
+
+
+class DriveTiming(NamedTuple):
+    """The drive announced when it applies a command (drivectl's profile does)."""
+
+    input_delay_samples: int
+    latch: str  # "lockstep", "next_sample", "on_receipt" or "unknown"
+
+
+class Note(NamedTuple):
+    """A line worth logging (a bring-up step, a warning about the drive's settings)."""
+
+    severity: Severity
+    text: str
+
+
+Event = Feedback | DriveState | Rejected | DriveTiming | Note
+NO_EVENTS: tuple[Event, ...] = ()
+NO_FRAMES: tuple[Frame, ...] = ()
+
+
+class DriveProtocol(Protocol):
+    """What the controller needs from a drive protocol (one axis, one node)."""
+
+    name: str
+    node_id: int
+
+    @property
+    def receive_ids(self) -> tuple[int, ...]:
+        """The CAN ids of frames this protocol reads (the transport's kernel filters)."""
+        ...
+
+    @property
+    def send_ids(self) -> tuple[int, ...]:
+        """The CAN ids this protocol sends on."""
+        ...
+
+    def on_frame(self, can_id: int, data: bytes, now_s: float) -> tuple[Event, ...]:
+        """A received frame (on any id) at ``now_s``: its events; () when not ours."""
+        ...
+
+    def torque(self, torque_nm: float) -> Frame:
+        """This sample's command frame (it also feeds the drive's command watchdog)."""
+        ...
+
+    def enable(self, now_s: float) -> tuple[Frame, ...]:
+        """Bring the drive to ENABLED: the frames due now (the bring-up's next step)."""
+        ...
+
+    def disable(self, now_s: float) -> tuple[Frame, ...]:
+        """Zero torque and the drive disabled, in that order."""
+        ...
+
+    def clear_faults(self, now_s: float) -> tuple[Frame, ...]:
+        """Acknowledge the drive's fault (it ends READY, not enabled)."""
+        ...
+
+    def estop(self, now_s: float) -> tuple[Frame, ...]:
+        """The drive's own emergency stop, where it has one (else: disable)."""
+        ...
+
+    def poll(self, now_s: float) -> tuple[tuple[Frame, ...], tuple[Event, ...]]:
+        """Frames due on the protocol's own clock and the events of its timeouts (a lost
+        heartbeat, an unconfirmed state request); called on every loop iteration."""
+        ...
+
+    def rejected(self) -> Counter[str]:
+        """Rejected frames so far, keyed ``message.reason``."""
+        ...

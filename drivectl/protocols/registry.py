@@ -1,0 +1,29 @@
+"""Which modules speak which ``wire.profile``: the one place a new protocol is added.
+
+Each entry names the protocol's module (pure: frames <-> events and intents) and its
+emulator counterpart in ``drivectl.emulator``.  Both are imported when first asked for,
+so a daemon loads only the protocol it speaks.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, NamedTuple
+
+
+class Entry(NamedTuple):
+    protocol: str  # module with ``make(dbc_text, wire) -> DriveProtocol``
+    emulator: str  # module with ``make(scenario, dbc_text, wire, **options) -> emulated drive``
+
+
+PROTOCOLS: dict[str, Entry] = {
+    "drivectl": Entry("drivectl.protocols.drivectl", "drivectl.emulator.drive"),
+}
+
+
+def protocol_module(profile: str) -> Any:
+    return importlib.import_module(PROTOCOLS[profile].protocol)
+
+
+def emulator_module(profile: str) -> Any:
+    return importlib.import_module(PROTOCOLS[profile].emulator)
