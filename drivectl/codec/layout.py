@@ -2,11 +2,15 @@
 
 Only Intel (little-endian) signals are supported; the compiler says so for
 any other.  For a signed signal the most negative raw value is reserved as
-"not available" (decoded as NaN, refused on encode).
+"not available" (decoded as NaN, refused on encode).  A float signal (the DBC's
+``SIG_VALTYPE_ ... : 1``, cantools' ``is_float``) must be an IEEE-754 float32 of 32
+bits: decoded as the float it holds (nan and infinities are NON_FINITE), encoded from
+a finite value in its range; a double (64 bits) is refused at compile time.
 """
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar, cast
@@ -32,10 +36,26 @@ class SignalLayout:
     minimum: float
     maximum: float
     integer: bool  # scale 1, offset 0: decoded as int
+    is_float: bool = False  # an IEEE-754 float32
 
     @property
     def mask(self) -> int:
         return (1 << self.length) - 1
+
+
+FLOAT32_MAX = 3.4028234663852886e38
+_F32 = struct.Struct("<f")
+_U32 = struct.Struct("<I")
+
+
+def f32_from_bits(bits: int) -> float:
+    """The float32 whose bit pattern is ``bits`` (0 .. 2**32 - 1)."""
+    return float(_F32.unpack(_U32.pack(bits))[0])
+
+
+def f32_to_bits(value: float) -> int:
+    """The bit pattern of ``value`` rounded to float32 (finite, within float32's range)."""
+    return int(_U32.unpack(_F32.pack(value))[0])
 
 
 def _inverse_scale(scale: float) -> float | None:
@@ -45,6 +65,8 @@ def _inverse_scale(scale: float) -> float | None:
 
 
 def _needs_range_check(s: SignalLayout) -> bool:
+    if s.is_float:
+        return s.minimum > -FLOAT32_MAX or s.maximum < FLOAT32_MAX
     lo = (-(1 << (s.length - 1)) + 1 if s.signed else 0) * s.scale + s.offset
     hi = ((1 << (s.length - 1)) - 1 if s.signed else s.mask) * s.scale + s.offset
     return lo < s.minimum or hi > s.maximum
@@ -53,6 +75,16 @@ def _needs_range_check(s: SignalLayout) -> bool:
 def _decode_lines(i: int, s: SignalLayout, as_bool: bool = False) -> tuple[list[str], str]:
     """Statements that check signal ``i`` of ``raw`` and the expression of its value."""
     field = f"(raw >> {s.shift}) & {s.mask:#x}" if s.shift else f"raw & {s.mask:#x}"
+    if s.is_float:
+        lines = [
+            f"    v{i} = f32({field})",
+            f"    if v{i} - v{i} != 0.0:",
+            "        return NON_FINITE",
+        ]
+        if _needs_range_check(s):
+            lines.append(f"    if not {s.minimum!r} <= v{i} <= {s.maximum!r}:")
+            lines.append("        return OUT_OF_RANGE")
+        return lines, f"v{i}"
     if as_bool and s.length == 1 and not s.signed and s.integer:
         return [], f"{field} != 0"
     if s.integer and not s.signed and not _needs_range_check(s):
@@ -85,8 +117,9 @@ def _reader_source(signals: Sequence[SignalLayout], wanted: Sequence[int] | None
     lines = ["def read(raw):"]
     exprs: dict[int, str] = {}
     for i, s in enumerate(signals):
-        if wanted is not None and i not in wanted and not _needs_range_check(s) and not s.signed:
-            continue  # nothing to check, nothing to return
+        unchecked = s.is_float or (not _needs_range_check(s) and not s.signed)
+        if wanted is not None and i not in wanted and unchecked:
+            continue  # nothing to return (an unwanted float's nan is not the frame's fault)
         body, expr = _decode_lines(i, s, as_bool=wanted is not None)
         lines += body
         exprs[i] = expr
@@ -114,7 +147,9 @@ def _writer_source(signals: Sequence[SignalLayout], given: Sequence[int] | None)
         lines.append(f"        refuse({i}, v{i})")
         inverse = _inverse_scale(s.scale)
         offset = f"(v{i} - {s.offset!r})" if s.offset else f"v{i}"
-        if s.integer:
+        if s.is_float:
+            r = f"f32_bits(v{i})"
+        elif s.integer:
             r = f"int(v{i})"
         elif inverse:
             r = f"round({offset} * {inverse!r})"
@@ -158,6 +193,8 @@ class MessageLayout:
             "refuse": self._refuse,
             "make": make,
             "new": new_record,
+            "f32": f32_from_bits,
+            "f32_bits": f32_to_bits,
             "NON_FINITE": NON_FINITE,
             "OUT_OF_RANGE": OUT_OF_RANGE,
         }
@@ -215,12 +252,27 @@ def compile_message(message: Any) -> MessageLayout:
                 f'Expected Intel byte order for signal "{sig.name}" in message '
                 f'"{message.name}", but got {sig.byte_order}.'
             )
+        is_float = bool(sig.is_float)
+        if is_float and sig.length != 32:
+            raise FrameError(
+                f'Expected a float signal of 32 bits (float32) for "{sig.name}" in message '
+                f'"{message.name}", but got {sig.length} bits.'
+            )
         scale = float(sig.scale)
         offset = float(sig.offset)
+        if is_float and (scale, offset) != (1.0, 0.0):
+            raise FrameError(
+                f'Expected scale 1 and offset 0 for the float signal "{sig.name}" in message '
+                f'"{message.name}", but got ({scale:g}, {offset:g}).'
+            )
         lo = -(1 << (sig.length - 1)) + 1 if sig.is_signed else 0
         hi = (1 << (sig.length - 1)) - 1 if sig.is_signed else (1 << sig.length) - 1
+        if is_float:
+            lo, hi = -FLOAT32_MAX, FLOAT32_MAX
         minimum = float(sig.minimum) if sig.minimum is not None else lo * scale + offset
         maximum = float(sig.maximum) if sig.maximum is not None else hi * scale + offset
+        if is_float:  # never wider than float32 holds (an encode would overflow)
+            minimum, maximum = max(minimum, -FLOAT32_MAX), min(maximum, FLOAT32_MAX)
         signals.append(
             SignalLayout(
                 name=sig.name,
@@ -231,7 +283,8 @@ def compile_message(message: Any) -> MessageLayout:
                 offset=offset,
                 minimum=minimum,
                 maximum=maximum,
-                integer=scale == 1.0 and offset == 0.0,
+                integer=scale == 1.0 and offset == 0.0 and not is_float,
+                is_float=is_float,
             )
         )
     return MessageLayout(message.name, message.frame_id, message.length, tuple(signals))
