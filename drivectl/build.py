@@ -10,15 +10,16 @@ from typing import Any
 from drivectl.codec import DrivectlProfile
 from drivectl.codec.layout import MessageLayout, compile_database
 from drivectl.config import DriveConfig, EstimatorConfig, Scenario
-from drivectl.config_service import WireConfig
 from drivectl.core.blocks import BlockMeans, block_box, to_block
 from drivectl.core.estimators import Estimator, NormalizedGradient
 from drivectl.core.loop import AdaptiveLoop, LoopSettings
 from drivectl.core.reference_model import ReferenceModel
 from drivectl.core.rls import RecursiveLeastSquares, default_covariance
 from drivectl.core.zoh import DiscretePlant, ParameterBox
+from drivectl.emulator.motor import EmulatedDrive
 from drivectl.errors import ConfigError, FrameError
-from drivectl.protocols.base import DriveProtocol
+from drivectl.protocols.base import DriveProtocol, WireSettings
+from drivectl.protocols.drivectl import DrivectlWire
 from drivectl.protocols.registry import emulator_module, protocol_module
 from drivectl.service.host import HostLink
 
@@ -82,42 +83,77 @@ def compiled_dbc(text: str) -> dict[str, MessageLayout]:
     return compile_database(text)
 
 
-def _layouts(wire: WireConfig, source: str) -> dict[str, MessageLayout]:
-    text = _read_dbc(wire.dbc, "wire.dbc", source)
+def _layouts(dbc: Path, key: str, what: str, source: str) -> dict[str, MessageLayout]:
+    text = _read_dbc(dbc, key, source)
     try:
         return compiled_dbc(text)
     except FrameError as exc:
-        raise ConfigError(
-            source, "wire.dbc", f"a DBC with the {wire.profile} profile's messages", str(exc)
-        ) from None
+        raise ConfigError(source, key, f"a DBC with {what}", str(exc)) from None
 
 
-def make_profile(wire: WireConfig, source: str) -> DrivectlProfile:
-    """drivectl's DBC codec for ``wire``'s node (reads its DBC); bad files are ConfigErrors."""
-    layouts = _layouts(wire, source)
+def drivectl_codec(dbc: Path, node_id: int, key: str, source: str) -> DrivectlProfile:
+    """drivectl's DBC codec (its four messages) for one node; bad files are ConfigErrors."""
+    layouts = _layouts(dbc, key, "drivectl's messages", source)
+    try:
+        return DrivectlProfile(layouts, node_id)
+    except FrameError as exc:
+        raise ConfigError(source, key, "a DBC with drivectl's messages", str(exc)) from None
+
+
+def make_profile(wire: DrivectlWire, source: str) -> DrivectlProfile:
+    """drivectl's codec of a ``profile: drivectl`` wire (its node, its counter rule)."""
+    layouts = _layouts(wire.dbc, "wire.dbc", "drivectl's messages", source)
     try:
         return DrivectlProfile(layouts, wire.node_id, wire.max_counter_delta)
     except FrameError as exc:
         raise ConfigError(source, "wire.dbc", "a DBC with drivectl's messages", str(exc)) from None
 
 
-def make_protocol(wire: WireConfig, source: str) -> DriveProtocol:
+def _wire_layouts(wire: WireSettings, source: str) -> dict[str, MessageLayout]:
+    return _layouts(wire.dbc, "wire.dbc", f"the {wire.profile} profile's messages", source)
+
+
+def make_protocol(drive: DriveConfig) -> DriveProtocol:
     """The drive protocol ``wire.profile`` names (``drivectl.protocols.registry``)."""
-    layouts = _layouts(wire, source)
+    wire = drive.service.wire
+    layouts = _wire_layouts(wire, drive.source)
     try:
-        protocol: DriveProtocol = protocol_module(wire.profile).make(layouts, wire)
+        protocol: DriveProtocol = protocol_module(wire.profile).make(
+            layouts, wire, drive.sample_time_s
+        )
     except FrameError as exc:
         raise ConfigError(
-            source, "wire.dbc", f"a DBC with the {wire.profile} profile's messages", str(exc)
+            drive.source, "wire.dbc", f"a DBC with the {wire.profile} profile's messages", str(exc)
         ) from None
     return protocol
 
 
-def make_host(wire: WireConfig, source: str) -> HostLink:
-    """The controller's Setpoint and ControllerStatus messages (drivectl's DBC)."""
-    return HostLink(make_profile(wire, source))
+def make_host(drive: DriveConfig) -> HostLink:
+    """The controller's Setpoint and ControllerStatus messages (``host:``)."""
+    host = drive.service.host
+    return HostLink(drivectl_codec(host.dbc, host.node_id, "host.dbc", drive.source))
 
 
-def make_emulator(scenario: Scenario, wire: WireConfig, source: str, **options: Any) -> Any:
+def make_link(drive: DriveConfig) -> tuple[DriveProtocol, HostLink]:
+    """The drive's protocol and the host's messages, checked not to share a CAN id."""
+    protocol = make_protocol(drive)
+    host = make_host(drive)
+    drive_ids = set(protocol.receive_ids) | set(protocol.send_ids)
+    shared = sorted(drive_ids & (set(host.receive_ids) | set(host.send_ids)))
+    if shared:
+        ids = ", ".join(f"0x{i:03X}" for i in shared)
+        raise ConfigError(
+            drive.source,
+            "host.node_id",
+            f"a node whose ids the {protocol.name} node {protocol.node_id} does not use",
+            f"{drive.service.host.node_id} (both use {ids})",
+        )
+    return protocol, host
+
+
+def make_emulator(scenario: Scenario, drive: DriveConfig, **options: Any) -> EmulatedDrive:
     """The emulated drive of ``wire.profile`` (its counterpart in ``drivectl.emulator``)."""
-    return emulator_module(wire.profile).make(scenario, _layouts(wire, source), wire, **options)
+    wire = drive.service.wire
+    layouts = _wire_layouts(wire, drive.source)
+    emulator: EmulatedDrive = emulator_module(wire.profile).make(scenario, layouts, wire, **options)
+    return emulator

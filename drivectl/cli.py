@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from drivectl import __version__
 from drivectl.errors import DrivectlError, TransportError
+from drivectl.protocols.registry import PROTOCOLS
 
 if TYPE_CHECKING:
     from drivectl.config import DriveConfig
@@ -36,7 +37,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from drivectl.sim import check_compatible, simulate
 
     scenario = load_scenario(args.scenario)
-    drive = load_drive_config(args.config)
+    drive = _with_wire(load_drive_config(args.config), args.profile, args.firmware, args.node_id)
     check_compatible(scenario, drive)  # (a bad input is one line, before any note)
     note = bounds_note(drive)
     if note is not None:
@@ -84,7 +85,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.emulate:
         return run_daemon(drive, args.duration)
     # bench mode: the emulator in a thread on a private virtual bus
-    from drivectl.build import make_profile
+    from drivectl.build import make_emulator
     from drivectl.emulator.runner import run_emulator
     from drivectl.sim import check_compatible
     from drivectl.transport import Transport, unique_virtual_channel
@@ -96,18 +97,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     sys.setswitchinterval(min(sys.getswitchinterval(), drive.sample_time_s / 20.0))
     channel = unique_virtual_channel("drivectl-bench")
     drive = _with_service(drive, can={"interface": "virtual", "channel": channel})
-    profile = make_profile(drive.service.wire, drive.source)
+    emulator = make_emulator(
+        scenario,
+        drive,
+        start_enabled=False,
+        watchdog_samples=max(3, round(BENCH_WATCHDOG_S / drive.sample_time_s)),
+    )
     stop = threading.Event()
-    with Transport.virtual(channel, [profile.command_id]) as bus:
+    with Transport.virtual(channel, list(emulator.receive_ids)) as bus:
         thread = threading.Thread(
             target=run_emulator,
-            args=(scenario, bus, profile),
-            kwargs={
-                "stop": stop,
-                "duration_s": args.duration,
-                "start_enabled": False,
-                "watchdog_samples": max(3, round(BENCH_WATCHDOG_S / drive.sample_time_s)),
-            },
+            args=(scenario, bus, emulator),
+            kwargs={"stop": stop, "duration_s": args.duration},
             daemon=True,
         )
         thread.start()
@@ -118,8 +119,34 @@ def cmd_run(args: argparse.Namespace) -> int:
             thread.join(2.0)
 
 
+def _with_wire(
+    drive: DriveConfig, profile: str | None, firmware: str | None, node_id: int | None
+) -> DriveConfig:
+    """The config's wire with the command line's --profile, --firmware and --node-id."""
+    from drivectl.config_schema import Node
+    from drivectl.protocols.registry import protocol_module
+
+    wire = drive.service.wire
+    if profile is None and firmware is None and node_id is None:
+        return drive
+    keys: dict[str, object] = {"profile": profile or wire.profile}
+    if keys["profile"] == wire.profile:
+        keys.update({"node_id": wire.node_id, "dbc": str(wire.dbc)})
+        if hasattr(wire, "firmware"):
+            keys["firmware"] = wire.firmware
+    if firmware is not None:
+        keys["firmware"] = firmware
+        keys.pop("dbc", None)  # the generation's own DBC
+    if node_id is not None:
+        keys["node_id"] = node_id
+    node = Node("the command line", "wire", keys)
+    base = Path(drive.source).resolve().parent
+    new = protocol_module(str(keys["profile"])).parse_wire(node, base)
+    return dataclasses.replace(drive, service=dataclasses.replace(drive.service, wire=new))
+
+
 def cmd_emulate(args: argparse.Namespace) -> int:
-    from drivectl.build import make_profile
+    from drivectl.build import make_emulator
     from drivectl.config import load_drive_config, load_scenario
     from drivectl.emulator.runner import run_emulator
     from drivectl.logs import setup_logging
@@ -127,14 +154,20 @@ def cmd_emulate(args: argparse.Namespace) -> int:
 
     setup_logging()
     scenario = load_scenario(args.scenario)
-    drive = load_drive_config(args.config)
+    drive = _with_wire(load_drive_config(args.config), args.profile, args.firmware, args.node_id)
     bus = dict(drive.service.can)
     if args.can_interface:
         bus["interface"] = args.can_interface
     if args.can_channel:
         bus["channel"] = args.can_channel
-    profile = make_profile(drive.service.wire, drive.source)
-    watchdog = max(1, round(args.watchdog_timeout / scenario.sample_time_s))
+    options: dict[str, object] = {
+        "latch": args.latch,
+        "watchdog_samples": max(1, round(args.watchdog_timeout / scenario.sample_time_s)),
+        "start_enabled": args.start_enabled,
+    }
+    if args.watchdog_feed is not None:
+        options["watchdog_feed"] = args.watchdog_feed
+    emulator = make_emulator(scenario, drive, **options)
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
@@ -142,14 +175,11 @@ def cmd_emulate(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    with Transport.open(bus, [profile.command_id]) as transport:
+    with Transport.open(bus, list(emulator.receive_ids)) as transport:
         run_emulator(
             scenario,
             transport,
-            profile,
-            latch=args.latch,
-            watchdog_samples=watchdog,
-            start_enabled=args.start_enabled,
+            emulator,
             truth_path=Path(args.truth) if args.truth else None,
             duration_s=args.duration,
             forever=args.forever,
@@ -162,13 +192,14 @@ def cmd_reset(args: argparse.Namespace) -> int:
     """Send fault-reset requests (Setpoint frames with FaultReset) on the daemon's bus."""
     import time
 
-    from drivectl.build import make_profile
+    from drivectl.build import drivectl_codec
     from drivectl.codec import Setpoint
     from drivectl.config import load_drive_config
     from drivectl.transport import Transport
 
     drive = load_drive_config(args.config)
-    profile = make_profile(drive.service.wire, drive.source)
+    host = drive.service.host
+    profile = drivectl_codec(host.dbc, host.node_id, "host.dbc", drive.source)
     with Transport.open(drive.service.can, []) as bus:
         # a new sender: the daemon may reject the first frame as a counter jump, then resyncs
         for _ in range(3):
@@ -179,6 +210,16 @@ def cmd_reset(args: argparse.Namespace) -> int:
             time.sleep(drive.sample_time_s)
     print(f"sent fault-reset requests to node {profile.node_id} (0x{profile.setpoint_id:03X})")
     return 0
+
+
+def _wire_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--profile",
+        choices=tuple(PROTOCOLS),
+        help="the protocol the drive speaks (default: the config's wire.profile)",
+    )
+    parser.add_argument("--firmware", choices=("0.6", "0.5"), help="odrive: firmware generation")
+    parser.add_argument("--node-id", type=int, help="the drive's node id (default: the config's)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -195,6 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", help="directory for samples.csv, summary.json and plots")
     sim.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     sim.add_argument("--seed", type=int, help="override the scenario's seed")
+    _wire_arguments(sim)
     sim.set_defaults(func=cmd_sim)
 
     run = sub.add_parser("run", help="the control daemon: close the loop over CAN")
@@ -233,7 +275,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("lockstep", "next_sample", "on_receipt"),
         help="command latching (default from plant.input_delay_samples)",
     )
+    _wire_arguments(emu)
     emu.add_argument("--watchdog-timeout", type=float, default=0.06, help="s (default %(default)s)")
+    emu.add_argument(
+        "--watchdog-feed",
+        choices=("any", "setpoints"),
+        help="odrive: which frames feed its watchdog (default: any, as firmware 0.5 does)",
+    )
     emu.add_argument("--start-enabled", action="store_true", help="the drive starts enabled")
     emu.add_argument("--truth", help="write the ground truth CSV here")
     emu.add_argument("--duration", type=float, help="s (default: the scenario's duration)")

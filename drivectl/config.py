@@ -124,6 +124,7 @@ FAULT_KINDS = (
     "load_step",
     "bus_silence",
     "drive_fault",
+    "stop_heartbeat",  # a drive with a heartbeat of its own (odrive) stops sending it
 )
 
 

@@ -13,7 +13,9 @@ from drivectl.config_reference import reference_profile
 from drivectl.config_schema import Node
 from drivectl.core.reference import ReferenceProfile
 from drivectl.errors import ConfigError
-from drivectl.protocols.registry import PROTOCOLS
+from drivectl.protocols.base import WireSettings
+from drivectl.protocols.drivectl import DrivectlWire
+from drivectl.protocols.registry import PROTOCOLS, protocol_module
 
 WIRE_PROFILES = tuple(PROTOCOLS)
 REFERENCE_SOURCES = ("profile", "can")
@@ -22,6 +24,7 @@ CAN_LOG_SUFFIXES = (".log", ".asc", ".blf")
 SERVICE_KEYS = (
     "can",
     "wire",
+    "host",
     "reference",
     "enable",
     "status_rate",
@@ -33,11 +36,11 @@ SERVICE_KEYS = (
 
 
 @dataclass(frozen=True, slots=True)
-class WireConfig:
-    profile: str = "drivectl"
-    dbc: Path = Path("drivectl.dbc")
+class HostConfig:
+    """The controller's own Setpoint and ControllerStatus messages (drivectl's DBC)."""
+
     node_id: int = 1
-    max_counter_delta: int = 3
+    dbc: Path = Path("drivectl.dbc")
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,7 +57,8 @@ class ServiceConfig:
     can: dict[str, Any] = field(
         default_factory=lambda: {"interface": "socketcan", "channel": "can0"}
     )
-    wire: WireConfig = field(default_factory=WireConfig)
+    wire: WireSettings = field(default_factory=DrivectlWire)
+    host: HostConfig = field(default_factory=HostConfig)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     enable: str = "on_start"
     status_rate_hz: float = 10.0
@@ -62,6 +66,23 @@ class ServiceConfig:
     can_log: Path | None = None
     log_interval_s: float = 5.0
     safety: SafetyConfig = field(default_factory=lambda: SafetyConfig())
+
+
+def parse_host(root: Node, base_dir: Path, wire: WireSettings) -> HostConfig:
+    """``host:`` (node_id, dbc); by default drivectl's ids of the drive's node when the drive
+    speaks drivectl's protocol (one DBC for all four messages), else node 1."""
+    if wire.profile == "drivectl":
+        default = HostConfig(wire.node_id, wire.dbc)
+    else:
+        default = HostConfig(dbc=base_dir / HostConfig().dbc)
+    if "host" not in root:
+        return default
+    n = root["host"]
+    n.keys(required=(), optional=("node_id", "dbc"))
+    return HostConfig(
+        node_id=n["node_id"].integer(ge=1, le=127) if "node_id" in n else default.node_id,
+        dbc=_path(n["dbc"], base_dir) if "dbc" in n else default.dbc,
+    )
 
 
 def _path(node: Node, base: Path) -> Path:
@@ -79,22 +100,12 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
             raise node.fail("a mapping of python-can Bus arguments with 'interface'")
         can_cfg = dict(node.value)
 
-    wire = defaults.wire
-    if "wire" in root:
-        w = root["wire"]
-        w.keys(required=(), optional=("profile", "dbc", "node_id", "max_counter_delta"))
-        wire = WireConfig(
-            profile=w["profile"].choice(WIRE_PROFILES) if "profile" in w else wire.profile,
-            dbc=_path(w["dbc"], base_dir) if "dbc" in w else base_dir / wire.dbc,
-            node_id=w["node_id"].integer(ge=1, le=127) if "node_id" in w else wire.node_id,
-            max_counter_delta=(
-                w["max_counter_delta"].integer(ge=1, le=15)
-                if "max_counter_delta" in w
-                else wire.max_counter_delta
-            ),
-        )
-    else:
-        wire = WireConfig(dbc=base_dir / wire.dbc)
+    wire_profile = "drivectl"
+    wire_node = root.get("wire")
+    if wire_node is not None and isinstance(wire_node.value, dict) and "profile" in wire_node:
+        wire_profile = wire_node["profile"].choice(WIRE_PROFILES)
+    wire: WireSettings = protocol_module(wire_profile).parse_wire(wire_node, base_dir)
+    host = parse_host(root, base_dir, wire)
 
     reference = defaults.reference
     if "reference" in root:
@@ -144,6 +155,7 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
     return ServiceConfig(
         can=can_cfg,
         wire=wire,
+        host=host,
         reference=reference,
         enable=root["enable"].choice(ENABLE_POLICIES) if "enable" in root else defaults.enable,
         status_rate_hz=(

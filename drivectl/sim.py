@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from drivectl.build import make_emulator, make_host, make_protocol
+from drivectl.build import make_emulator, make_link
 from drivectl.config import DriveConfig, Scenario
 from drivectl.core.estimators import Estimator
-from drivectl.emulator.drive import Truth
+from drivectl.emulator.motor import Truth
 from drivectl.errors import ConfigError
 from drivectl.service.controller import Controller, Sample
 from drivectl.service.reference_source import ProfileReference
@@ -87,14 +87,10 @@ def simulate(
     seed = scenario.seed if seed is None else seed
     n_samples = scenario.samples
     ts = scenario.sample_time_s
-    wire = drive.service.wire
-    protocol = make_protocol(wire, drive.source)
-    host = make_host(wire, drive.source)
+    protocol, host = make_link(drive)
     reference = ProfileReference(scenario.reference, ts, drive.control.input_delay_samples)
     controller = Controller(drive, protocol, host, reference, estimator)
-    emulator = make_emulator(
-        scenario, wire, drive.source, latch=latch, start_enabled=True, seed=seed
-    )
+    emulator = make_emulator(scenario, drive, latch=latch, start_enabled=True, seed=seed)
     channel = unique_virtual_channel()
     ctl_bus = Transport.virtual(channel, list(controller.receive_ids))
     emu_bus = Transport.virtual(channel, list(emulator.receive_ids))

@@ -45,14 +45,13 @@ def per_sample(frames: int) -> tuple[list[int], Counter[str]]:
     drive = load_drive_config(ROOT / "config/drive.yaml")
     lesson = load_scenario(ROOT / "config/scenarios/lesson.yaml")
     scenario = dataclasses.replace(lesson, duration_s=frames * lesson.sample_time_s)
-    wire = drive.service.wire
     ctl = Controller(
         drive,
-        make_protocol(wire, drive.source),
-        make_host(wire, drive.source),
+        make_protocol(drive),
+        make_host(drive),
         ProfileReference(scenario.reference, drive.sample_time_s, 0),
     )
-    emulator = make_emulator(scenario, wire, drive.source, start_enabled=True, seed=1)
+    emulator = make_emulator(scenario, drive, start_enabled=True, seed=1)
     clock = time.perf_counter_ns
     out = [0] * frames
     states: Counter[str] = Counter()

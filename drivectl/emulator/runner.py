@@ -1,9 +1,10 @@
 """``drivectl emulate``: the emulated drive in real time on a CAN bus.
 
-DriveFeedback goes out every sample period on an absolute-deadline timer
-(t_k = t_0 + k Ts, so no drift accumulates from sleeping); between deadlines
-it receives TorqueCommand frames and hands them to the emulator with their
-arrival time.  The ground truth goes to a CSV as it comes (``--truth``).
+The drive's frames of sample k (``publish()``) go out every sample period on an
+absolute-deadline timer (t_k = t_0 + k Ts, so no drift accumulates from sleeping);
+between deadlines it receives frames and hands them to the emulated drive with their
+arrival time.  The drive model is the protocol's (``build.make_emulator``).  The
+ground truth goes to a CSV as it comes (``--truth``).
 """
 
 from __future__ import annotations
@@ -16,9 +17,8 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from drivectl.codec import DrivectlProfile
 from drivectl.config import Scenario
-from drivectl.emulator.drive import DriveEmulator, Truth
+from drivectl.emulator.motor import EmulatedDrive, Truth
 from drivectl.transport import Transport
 
 log = logging.getLogger("drivectl.emulate")
@@ -67,32 +67,21 @@ class TruthWriter:
         self._file.close()
 
 
-def _publish(transport: Transport, emulator: DriveEmulator) -> None:
-    frame = emulator.feedback()
-    if frame is not None:
-        transport.send(*frame)
+def _publish(transport: Transport, emulator: EmulatedDrive) -> None:
+    for can_id, data in emulator.publish():
+        transport.send(can_id, data)
 
 
 def run_emulator(
     scenario: Scenario,
     transport: Transport,
-    profile: DrivectlProfile,
+    emulator: EmulatedDrive,
     *,
-    latch: str | None = None,
-    watchdog_samples: int = 3,
-    start_enabled: bool = False,
     truth_path: Path | None = None,
     duration_s: float | None = None,
     forever: bool = False,
     stop: threading.Event | None = None,
-) -> DriveEmulator:
-    emulator = DriveEmulator(
-        scenario,
-        profile,
-        latch=latch,
-        watchdog_samples=watchdog_samples,
-        start_enabled=start_enabled,
-    )
+) -> EmulatedDrive:
     ts = scenario.sample_time_s
     n_samples = round((duration_s if duration_s is not None else scenario.duration_s) / ts)
     if forever:
@@ -100,10 +89,11 @@ def run_emulator(
     stop = stop or threading.Event()
     length = "until stopped" if forever else f"{n_samples} samples"
     log.info(
-        "emulating %s on %s: node %d, latch %s (input delay %d), Ts %.4g s, %s",
+        "emulating %s on %s: %s node %d, latch %s (input delay %d), Ts %.4g s, %s",
         scenario.name,
         transport.name,
-        profile.node_id,
+        type(emulator).__name__,
+        emulator.node_id,
         emulator.latch,
         emulator.input_delay_samples,
         ts,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections import Counter
 from enum import IntEnum, StrEnum
+from pathlib import Path
 from typing import NamedTuple, Protocol
 
 Frame = tuple[int, bytes]
@@ -76,6 +77,22 @@ class Note(NamedTuple):
 Event = Feedback | DriveState | Rejected | DriveTiming | Note
 NO_EVENTS: tuple[Event, ...] = ()
 NO_FRAMES: tuple[Frame, ...] = ()
+
+
+class WireSettings(Protocol):
+    """What every protocol's ``wire:`` settings have (each protocol parses its own keys)."""
+
+    @property
+    def profile(self) -> str: ...
+
+    @property
+    def node_id(self) -> int: ...
+
+    @property
+    def dbc(self) -> Path: ...
+
+    @property
+    def estop_on_fault(self) -> bool: ...
 
 
 class DriveProtocol(Protocol):

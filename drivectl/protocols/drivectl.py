@@ -13,10 +13,12 @@ tripped watchdog is acknowledged by a command with the bit off.
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
 
 from drivectl.codec import LATCH_MODES, DrivectlProfile
 from drivectl.codec.layout import MessageLayout
-from drivectl.config_service import WireConfig
+from drivectl.config_schema import Node
 from drivectl.fast import new_record
 from drivectl.protocols.base import (
     NO_EVENTS,
@@ -48,7 +50,44 @@ def drive_state(enabled: bool, fault: bool, watchdog: bool) -> DriveState:
     return DriveState(DriveStatus.FAULTED, WATCHDOG_CODE, "the drive's command watchdog expired")
 
 
-def make(layouts: dict[str, MessageLayout], wire: WireConfig) -> DrivectlProtocol:
+@dataclass(frozen=True, slots=True)
+class DrivectlWire:
+    """``wire:`` for ``profile: drivectl`` (the default profile)."""
+
+    dbc: Path = Path("drivectl.dbc")
+    node_id: int = 1
+    max_counter_delta: int = 3
+    profile: str = "drivectl"
+    estop_on_fault: bool = False  # no emergency stop of its own: disable is the stop
+
+
+WIRE_KEYS = ("profile", "dbc", "node_id", "max_counter_delta")
+
+
+def parse_wire(node: Node | None, base_dir: Path) -> DrivectlWire:
+    """``wire:`` (None: no such key), relative paths from ``base_dir``."""
+    d = DrivectlWire()
+    if node is None:
+        return DrivectlWire(dbc=base_dir / d.dbc)
+    node.keys(required=(), optional=WIRE_KEYS)
+    dbc = base_dir / d.dbc
+    if "dbc" in node:
+        path = Path(node["dbc"].string())
+        dbc = path if path.is_absolute() else base_dir / path
+    return DrivectlWire(
+        dbc=dbc,
+        node_id=node["node_id"].integer(ge=1, le=127) if "node_id" in node else d.node_id,
+        max_counter_delta=(
+            node["max_counter_delta"].integer(ge=1, le=15)
+            if "max_counter_delta" in node
+            else d.max_counter_delta
+        ),
+    )
+
+
+def make(
+    layouts: dict[str, MessageLayout], wire: DrivectlWire, sample_time_s: float
+) -> DrivectlProtocol:
     """The registry's entry: drivectl's protocol on ``wire``'s node."""
     return DrivectlProtocol(DrivectlProfile(layouts, wire.node_id, wire.max_counter_delta))
 

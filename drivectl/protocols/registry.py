@@ -12,12 +12,16 @@ from typing import Any, NamedTuple
 
 
 class Entry(NamedTuple):
-    protocol: str  # module with ``make(dbc_text, wire) -> DriveProtocol``
-    emulator: str  # module with ``make(scenario, dbc_text, wire, **options) -> emulated drive``
+    # module with ``parse_wire(node, base_dir)`` (its ``wire:`` keys) and
+    # ``make(layouts, wire, sample_time_s) -> DriveProtocol``
+    protocol: str
+    # module with ``make(scenario, layouts, wire, **options) -> EmulatedDrive``
+    emulator: str
 
 
 PROTOCOLS: dict[str, Entry] = {
     "drivectl": Entry("drivectl.protocols.drivectl", "drivectl.emulator.drive"),
+    "odrive": Entry("drivectl.protocols.odrive", "drivectl.emulator.odrive"),
 }
 
 

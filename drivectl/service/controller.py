@@ -84,6 +84,7 @@ _NO_NOTES: list[Note] = []  # shared, never appended to
 class Controller:
     __slots__ = (
         "_ahead",
+        "_estop_on_fault",
         "_notes",
         "_on_setpoint",
         "_read",
@@ -124,6 +125,7 @@ class Controller:
         self._ahead = drive.control.input_delay_samples
         self.k = 0
         self._notes: list[Note] = []
+        self._estop_on_fault = drive.service.wire.estop_on_fault
         self._on_setpoint = drive.service.enable == "on_setpoint"
         self._status_every = max(1, round(1.0 / (drive.service.status_rate_hz * self.ts)))
         self._status_countdown = 0
@@ -193,7 +195,9 @@ class Controller:
                 return None
             bring_up = protocol.enable(now_s)
             if status is not _ENABLED:
-                out.extend(bring_up)
+                # the bring-up's next step, or (waiting for the drive) zero torque: the
+                # drive's command watchdog is fed every sample
+                out.extend(bring_up or (protocol.torque(0.0),))
                 return None
             safety.start()
             self.k = 0
@@ -240,14 +244,20 @@ class Controller:
 
     def _torque_off(self, out: list[Frame], now_s: float) -> bool:
         """Carry out the bus side of the transitions reported so far (their notes queued):
-        TORQUE_OFF into SAFE_STOP or FAULT sends the protocol's disable frames now.  True
-        if it did."""
+        TORQUE_OFF into SAFE_STOP or FAULT sends the protocol's disable frames now (its
+        emergency stop into FAULT with ``wire.estop_on_fault``).  True if it sent any."""
         sent = False
         for report in self.safety.reports:
             if isinstance(report, Transitioned):
                 self._notes.append(self._transition_note(report))
                 if report.after in STOPPED_STATES and report.before not in STOPPED_STATES:
-                    out.extend(self.protocol.disable(now_s))
+                    estop = self._estop_on_fault and report.after is State.FAULT
+                    out.extend(
+                        self.protocol.estop(now_s) if estop else self.protocol.disable(now_s)
+                    )
+                    sent = True
+                elif report.after is State.FAULT and self._estop_on_fault:
+                    out.extend(self.protocol.estop(now_s))  # SAFE_STOP, then FAULT
                     sent = True
             else:
                 self._notes.append(report)

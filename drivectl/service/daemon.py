@@ -19,7 +19,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from drivectl import build_kind
-from drivectl.build import make_host, make_protocol
+from drivectl.build import make_link
 from drivectl.config import DriveConfig, bounds_note
 from drivectl.protocols.base import Frame, Note
 from drivectl.service.controller import Controller, Handled
@@ -27,11 +27,12 @@ from drivectl.service.latency import LatencyWindow
 from drivectl.service.reference_source import make_reference
 from drivectl.service.sdnotify import Notifier, WatchdogPolicy
 from drivectl.service.telemetry import Telemetry
-from drivectl.transport import BusState, CanLog, Transport
+from drivectl.transport import BusState, CanLog, RxFrame, Transport
 
 log = logging.getLogger("drivectl.run")
 
 RECV_POLL_S = 0.02  # longest wait before the stop flag is looked at again
+MAX_DRAIN = 16  # frames handled back to back before the timeouts are looked at
 GC_EVERY_S = 1.0
 
 
@@ -55,8 +56,7 @@ class Daemon:
         notifier: Notifier | None = None,
     ) -> None:
         self.drive = drive
-        self.protocol = make_protocol(drive.service.wire, drive.source)
-        self.host = make_host(drive.service.wire, drive.source)
+        self.protocol, self.host = make_link(drive)
         reference = make_reference(
             drive.service.reference, drive.sample_time_s, drive.control.input_delay_samples
         )
@@ -78,8 +78,6 @@ class Daemon:
         controller = self.controller
         transport = self.transport
         stats = self.stats
-        latency = self.latency
-        clock = time.perf_counter
         monotonic = time.monotonic
         p = self.protocol
         log.info(
@@ -119,34 +117,18 @@ class Daemon:
                 if watchdog.due(now, stats.samples, controller.running):
                     notifier.watchdog()
                 frame = transport.recv(RECV_POLL_S)
-                if frame is not None:
+                drained = 0
+                while frame is not None:
                     if stall_at is not None and now >= stall_at:
                         log.warning("test fault: the loop stalls now (DRIVECTL_TEST_FAULT)")
                         while not self.stop.is_set():
                             time.sleep(0.05)
-                        break
-                    t_rx = clock()
-                    stats.frames_received += 1
-                    if not frame.is_error:
-                        out, sample, notes = controller.on_frame(
-                            frame.can_id, frame.data, monotonic() - start
-                        )
-                        deadline = monotonic() + ts
-                        for can_id, data in out:
-                            stats.frames_sent += transport.send(can_id, data, deadline)
-                        latency_us = (clock() - t_rx) * 1e6
-                        # the slack: everything below is off the receive-to-send path
-                        if sample is not None:
-                            stats.samples += 1
-                            latency.add(latency_us)
-                            if telemetry is not None:
-                                telemetry.add(sample, latency_us)
-                        if can_log is not None:
-                            can_log.write(frame.can_id, frame.data, frame.timestamp_s, True)
-                            for can_id, data in out:
-                                can_log.write(can_id, data, time.time(), False)
-                        if notes:
-                            _log_notes(notes)
+                        return 0
+                    self._handle(frame, start, telemetry, can_log)
+                    # what queued meanwhile goes first: the feedback timeout below must not
+                    # fire on a slow sample while the next one waits in the socket
+                    drained += 1
+                    frame = transport.recv(0.0) if drained < MAX_DRAIN else None
                 now = monotonic()
                 # the protocol's clock (heartbeats, bring-up) and the feedback timeout
                 self._apply(controller.tick(now - start), now + ts, can_log)
@@ -174,6 +156,37 @@ class Daemon:
             gc.enable()
             gc.unfreeze()
         return 0
+
+    def _handle(
+        self, frame: RxFrame, start: float, telemetry: Telemetry | None, can_log: CanLog | None
+    ) -> None:
+        """One received frame: the controller, its frames out at once, then the slack."""
+        clock = time.perf_counter
+        stats = self.stats
+        transport = self.transport
+        t_rx = clock()
+        stats.frames_received += 1
+        if frame.is_error:
+            return
+        out, sample, notes = self.controller.on_frame(
+            frame.can_id, frame.data, time.monotonic() - start
+        )
+        deadline = time.monotonic() + self.drive.sample_time_s
+        for can_id, data in out:
+            stats.frames_sent += transport.send(can_id, data, deadline)
+        latency_us = (clock() - t_rx) * 1e6
+        # the slack: everything below is off the receive-to-send path
+        if sample is not None:
+            stats.samples += 1
+            self.latency.add(latency_us)
+            if telemetry is not None:
+                telemetry.add(sample, latency_us)
+        if can_log is not None:
+            can_log.write(frame.can_id, frame.data, frame.timestamp_s, True)
+            for can_id, data in out:
+                can_log.write(can_id, data, time.time(), False)
+        if notes:
+            _log_notes(notes)
 
     def _apply(self, handled: Handled, deadline: float, can_log: CanLog | None) -> None:
         """Off the per-sample path (a timeout, the protocol's own clock): send, then log."""

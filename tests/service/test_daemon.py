@@ -16,7 +16,7 @@ from pathlib import Path
 import can
 import pytest
 
-from drivectl.build import make_profile
+from drivectl.build import make_emulator
 from drivectl.codec import DrivectlProfile, compile_dbc
 from drivectl.config import load_drive_config, load_scenario
 from drivectl.emulator.runner import run_emulator
@@ -64,7 +64,7 @@ def test_real_time_loop_timer_latency_report_and_stop(
         emulator = run_emulator(
             scenario,
             emu_bus,
-            make_profile(drive.service.wire, drive.source),
+            make_emulator(scenario, drive),
             duration_s=duration_s,
             truth_path=tmp_path / "truth.csv",
         )

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from drivectl.build import make_profile
+from drivectl.build import make_emulator
 from drivectl.config import load_drive_config, load_scenario
 from drivectl.emulator.runner import run_emulator
 from drivectl.service.daemon import Daemon
@@ -107,7 +107,7 @@ def run_daemon_with_socket(
     stop = threading.Event()
     emu = threading.Thread(
         target=run_emulator,
-        args=(scenario, emu_bus, make_profile(drive.service.wire, drive.source)),
+        args=(scenario, emu_bus, make_emulator(scenario, drive)),
         kwargs={"stop": stop, "duration_s": seconds + 1.0},
         daemon=True,
     )

@@ -1,0 +1,461 @@
+"""ODrive's CAN Simple protocol, firmware 0.6 (S1, Pro, Micro) and 0.5 (ODrive v3).
+
+One axis on one node: CAN id = node_id << 5 | command id; little-endian, floats float32
+(the DBC ``config/odrive-cansimple-<firmware>.dbc``, written from the protocol's tables).
+The drive sends Get_Encoder_Estimates (position in turns, velocity in turns/s) at its
+encoder message rate, which is the loop's sample, and a Heartbeat (axis error, axis state)
+at its heartbeat rate.  There is no counter and no CRC: a lost frame is seen from time.
+
+Bring-up, as ODrive's own examples do it: Clear_Errors when the heartbeat shows an error,
+Set_Controller_Mode(torque, passthrough), Set_Axis_State(CLOSED_LOOP_CONTROL); the drive
+is ENABLED once a heartbeat reports CLOSED_LOOP_CONTROL, and every state request must be
+confirmed by a heartbeat within ``state_timeout``.  FAULTED, with the error decoded by
+name: an axis error while we want closed loop, an unrequested leave of
+CLOSED_LOOP_CONTROL (a drive that errors falls to IDLE; 0.5 can do so with axis_error 0),
+a state request not confirmed in time, or no heartbeat for ``heartbeat_timeout``.  An
+error the heartbeat shows while the axis is idle (after a stop) is reported with the
+READY state: the next bring-up clears it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+from drivectl.codec.layout import MessageLayout
+from drivectl.config_schema import Node
+from drivectl.errors import FrameError
+from drivectl.fast import new_record
+from drivectl.protocols.base import (
+    NO_EVENTS,
+    DriveState,
+    DriveStatus,
+    Event,
+    Feedback,
+    Frame,
+    Note,
+    Rejected,
+    Severity,
+)
+
+FIRMWARES = ("0.6", "0.5")
+MAX_NODE_ID = 63
+TURN_RAD = 2.0 * math.pi
+
+# command ids (both generations, for the messages drivectl uses)
+HEARTBEAT = 0x01
+ESTOP = 0x02
+SET_AXIS_STATE = 0x07
+GET_ENCODER_ESTIMATES = 0x09
+SET_CONTROLLER_MODE = 0x0B
+SET_INPUT_TORQUE = 0x0E
+CLEAR_ERRORS = 0x18
+MESSAGES = {
+    HEARTBEAT: "Heartbeat",
+    ESTOP: "Estop",
+    SET_AXIS_STATE: "Set_Axis_State",
+    GET_ENCODER_ESTIMATES: "Get_Encoder_Estimates",
+    SET_CONTROLLER_MODE: "Set_Controller_Mode",
+    SET_INPUT_TORQUE: "Set_Input_Torque",
+    CLEAR_ERRORS: "Clear_Errors",
+}
+
+IDLE = 1
+CLOSED_LOOP_CONTROL = 8
+TORQUE_CONTROL = 1
+PASSTHROUGH = 1
+AXIS_STATES = {
+    0: "UNDEFINED",
+    1: "IDLE",
+    2: "STARTUP_SEQUENCE",
+    3: "FULL_CALIBRATION_SEQUENCE",
+    4: "MOTOR_CALIBRATION",
+    6: "ENCODER_INDEX_SEARCH",
+    7: "ENCODER_OFFSET_CALIBRATION",
+    8: "CLOSED_LOOP_CONTROL",
+}
+# axis error bits by generation: 0.6's ODrive.Error, 0.5's Axis.Error
+AXIS_ERRORS = {
+    "0.6": {
+        0x1: "INITIALIZING",
+        0x2: "SYSTEM_LEVEL",
+        0x4: "TIMING_ERROR",
+        0x8: "MISSING_ESTIMATE",
+        0x10: "BAD_CONFIG",
+        0x20: "DRV_FAULT",
+        0x40: "MISSING_INPUT",
+        0x100: "DC_BUS_OVER_VOLTAGE",
+        0x200: "DC_BUS_UNDER_VOLTAGE",
+        0x400: "DC_BUS_OVER_CURRENT",
+        0x800: "DC_BUS_OVER_REGEN_CURRENT",
+        0x1000: "CURRENT_LIMIT_VIOLATION",
+        0x2000: "MOTOR_OVER_TEMP",
+        0x4000: "INVERTER_OVER_TEMP",
+        0x8000: "VELOCITY_LIMIT_VIOLATION",
+        0x10000: "POSITION_LIMIT_VIOLATION",
+        0x1000000: "WATCHDOG_TIMER_EXPIRED",
+        0x2000000: "ESTOP_REQUESTED",
+        0x4000000: "SPINOUT_DETECTED",
+        0x8000000: "BRAKE_RESISTOR_DISARMED",
+        0x10000000: "THERMISTOR_DISCONNECTED",
+        0x40000000: "CALIBRATION_ERROR",
+    },
+    "0.5": {
+        0x1: "INVALID_STATE",
+        0x40: "MOTOR_FAILED",
+        0x80: "SENSORLESS_ESTIMATOR_FAILED",
+        0x100: "ENCODER_FAILED",
+        0x200: "CONTROLLER_FAILED",
+        0x800: "WATCHDOG_TIMER_EXPIRED",
+        0x1000: "MIN_ENDSTOP_PRESSED",
+        0x2000: "MAX_ENDSTOP_PRESSED",
+        0x4000: "ESTOP_REQUESTED",
+        0x20000: "HOMING_WITHOUT_ENDSTOP",
+        0x40000: "OVER_TEMP",
+        0x80000: "UNKNOWN_POSITION",
+    },
+}
+# 0.5's heartbeat also flags errors of the axis's parts (their codes need other requests)
+PART_FLAGS = ("Motor_Error_Flag", "Encoder_Error_Flag", "Controller_Error_Flag")
+
+
+def axis_state_name(state: int) -> str:
+    return AXIS_STATES.get(state, f"state {state}")
+
+
+def axis_error_names(firmware: str, code: int) -> str:
+    """``WATCHDOG_TIMER_EXPIRED | ESTOP_REQUESTED``; unknown bits in hex; ``none`` for 0."""
+    if not code:
+        return "none"
+    table = AXIS_ERRORS[firmware]
+    names = [name for bit, name in table.items() if code & bit]
+    rest = code & ~sum(bit for bit in table if code & bit)
+    if rest:
+        names.append(f"0x{rest:X}")
+    return " | ".join(names)
+
+
+@dataclass(frozen=True, slots=True)
+class OdriveWire:
+    """``wire:`` for ``profile: odrive`` (defaults are ODrive's own)."""
+
+    firmware: str = "0.6"
+    node_id: int = 0
+    dbc: Path = Path("odrive-cansimple-0.6.dbc")
+    heartbeat_period_s: float = 0.1  # the drive's heartbeat message rate
+    heartbeat_timeout_s: float | None = None  # None: 3 heartbeat periods
+    state_timeout_s: float = 1.0  # a state request's confirmation by the heartbeat
+    estop_on_fault: bool = False  # FAULT sends Estop (the drive latches ESTOP_REQUESTED)
+    profile: str = "odrive"
+
+    @property
+    def heartbeat_limit_s(self) -> float:
+        if self.heartbeat_timeout_s is not None:
+            return self.heartbeat_timeout_s
+        return 3.0 * self.heartbeat_period_s
+
+
+WIRE_KEYS = (
+    "profile",
+    "firmware",
+    "node_id",
+    "dbc",
+    "heartbeat_period",
+    "heartbeat_timeout",
+    "state_timeout",
+    "estop_on_fault",
+)
+
+
+def parse_wire(node: Node, base_dir: Path) -> OdriveWire:
+    node.keys(required=(), optional=WIRE_KEYS)
+    d = OdriveWire()
+    firmware = d.firmware
+    if "firmware" in node:
+        f = node["firmware"]
+        text = repr(f.value) if isinstance(f.value, float) else f.value  # 0.6 unquoted
+        firmware = Node(f.source, f.path, text).choice(FIRMWARES)
+    dbc = base_dir / f"odrive-cansimple-{firmware}.dbc"
+    if "dbc" in node:
+        p = Path(node["dbc"].string())
+        dbc = p if p.is_absolute() else base_dir / p
+    period = node["heartbeat_period"].number(gt=0.0) if "heartbeat_period" in node else None
+    timeout = node["heartbeat_timeout"].number(gt=0.0) if "heartbeat_timeout" in node else None
+    if timeout is not None and period is not None and timeout <= period:
+        raise node["heartbeat_timeout"].fail(
+            f"more than heartbeat_period ({period:g} s)", f"{timeout:g}"
+        )
+    return OdriveWire(
+        firmware=firmware,
+        node_id=node["node_id"].integer(ge=0, le=MAX_NODE_ID) if "node_id" in node else d.node_id,
+        dbc=dbc,
+        heartbeat_period_s=period if period is not None else d.heartbeat_period_s,
+        heartbeat_timeout_s=timeout,
+        state_timeout_s=(
+            node["state_timeout"].number(gt=0.0) if "state_timeout" in node else d.state_timeout_s
+        ),
+        estop_on_fault=(
+            node["estop_on_fault"].boolean() if "estop_on_fault" in node else d.estop_on_fault
+        ),
+    )
+
+
+def make(layouts: dict[str, MessageLayout], wire: OdriveWire, sample_time_s: float) -> Odrive:
+    """The registry's entry."""
+    return Odrive(layouts, wire, sample_time_s)
+
+
+def message_ids(node_id: int) -> dict[str, int]:
+    return {name: node_id << 5 | cmd for cmd, name in MESSAGES.items()}
+
+
+class Odrive:
+    """One ODrive axis behind the DriveProtocol seam."""
+
+    name = "odrive"
+
+    def __init__(
+        self, layouts: dict[str, MessageLayout], wire: OdriveWire, sample_time_s: float
+    ) -> None:
+        for name in MESSAGES.values():
+            if name not in layouts:
+                raise FrameError(f'Expected message "{name}" in the DBC, but it is missing.')
+        if not 0 <= wire.node_id <= MAX_NODE_ID:
+            raise ValueError(f"node id must be in 0..{MAX_NODE_ID}, got {wire.node_id!r}")
+        self.wire = wire
+        self.node_id = wire.node_id
+        self.firmware = wire.firmware
+        self.ids = message_ids(wire.node_id)
+        self._ts = sample_time_s
+        self._layouts = layouts
+        self._heartbeat_id = self.ids["Heartbeat"]
+        self._encoder_id = self.ids["Get_Encoder_Estimates"]
+        self._torque_id = self.ids["Set_Input_Torque"]
+        enc = layouts["Get_Encoder_Estimates"]
+        self._encoder_length = enc.length
+        self._read_encoder = enc.reader(["Vel_Estimate"], tuple)
+        hb = layouts["Heartbeat"]
+        flags = [f for f in PART_FLAGS if any(s.name == f for s in hb.signals)]
+        self._heartbeat_length = hb.length
+        self._read_heartbeat = hb.reader(["Axis_Error", "Axis_State", *flags], tuple)
+        torque = layouts["Set_Input_Torque"]
+        self._torque_length = torque.length
+        self._write_torque = torque.writer(["Input_Torque"])
+        self._rejected: Counter[str] = Counter()
+        # what the heartbeat said last, and when
+        self._heartbeat_s: float | None = None
+        self._axis_state = 0
+        self._axis_error = 0
+        self._part_errors = 0
+        # what we asked for: None (nothing), CLOSED_LOOP_CONTROL or IDLE, since when, and
+        # whether a heartbeat has confirmed it since
+        self._requested: int | None = None
+        self._requested_s = 0.0
+        self._confirmed = False
+        self._state = DriveState(DriveStatus.STARTING, 0, "no heartbeat yet")
+        self._last_sample_s: float | None = None
+        self._idle_late_noted = False
+
+    # -- the seam
+
+    @property
+    def receive_ids(self) -> tuple[int, ...]:
+        return (self._encoder_id, self._heartbeat_id)
+
+    @property
+    def send_ids(self) -> tuple[int, ...]:
+        ids = self.ids
+        return tuple(
+            ids[n]
+            for n in (
+                "Set_Input_Torque",
+                "Set_Axis_State",
+                "Set_Controller_Mode",
+                "Clear_Errors",
+                "Estop",
+            )
+        )
+
+    def on_frame(self, can_id: int, data: bytes, now_s: float) -> tuple[Event, ...]:
+        if can_id == self._encoder_id:
+            return self._on_encoder(data, now_s)
+        if can_id == self._heartbeat_id:
+            return self._on_heartbeat(data, now_s)
+        return NO_EVENTS
+
+    def torque(self, torque_nm: float) -> Frame:
+        raw = self._write_torque(torque_nm)
+        return self._torque_id, raw.to_bytes(self._torque_length, "little")
+
+    def enable(self, now_s: float) -> tuple[Frame, ...]:
+        if self._heartbeat_s is None:
+            return ()  # its first heartbeat says whether errors need clearing first
+        if self._state.status is DriveStatus.ENABLED or self._requested == CLOSED_LOOP_CONTROL:
+            return ()  # there, or on the way (confirmed by a heartbeat or timed out in poll)
+        frames: list[Frame] = []
+        if self._axis_error or self._part_errors:
+            frames.append(self._clear_errors())
+        frames.append(self._frame("Set_Controller_Mode", (TORQUE_CONTROL, PASSTHROUGH)))
+        frames.append(self._request(CLOSED_LOOP_CONTROL, now_s))
+        return tuple(frames)
+
+    def disable(self, now_s: float) -> tuple[Frame, ...]:
+        return (self.torque(0.0), self._request(IDLE, now_s))
+
+    def clear_faults(self, now_s: float) -> tuple[Frame, ...]:
+        self._requested = None
+        return (self._clear_errors(),)
+
+    def estop(self, now_s: float) -> tuple[Frame, ...]:
+        self._requested = IDLE  # the drive disarms and reports ESTOP_REQUESTED
+        self._requested_s = now_s
+        self._confirmed = False
+        return (self._frame("Estop", ()),)
+
+    def poll(self, now_s: float) -> tuple[tuple[Frame, ...], tuple[Event, ...]]:
+        """The heartbeat's timeout and a state request's."""
+        wire = self.wire
+        last = self._heartbeat_s
+        late = self._requested is not None and not self._confirmed
+        if not (
+            (late and now_s - self._requested_s > wire.state_timeout_s)
+            or (last is not None and now_s - last > wire.heartbeat_limit_s)
+        ):
+            return _NOTHING_DUE
+        events: list[Event] = []
+        state = self._derive(now_s)
+        if state != self._state:
+            self._state = state
+            events.append(state)
+        if (
+            self._requested == IDLE
+            and not self._confirmed
+            and not self._idle_late_noted
+            and now_s - self._requested_s > self.wire.state_timeout_s
+        ):
+            self._idle_late_noted = True
+            events.append(
+                Note(
+                    Severity.ERROR,
+                    f"odrive node {self.node_id}: Set_Axis_State(IDLE) not confirmed within "
+                    f"{self.wire.state_timeout_s:g} s: the heartbeat shows "
+                    f"{axis_state_name(self._axis_state)}",
+                )
+            )
+        return (), tuple(events)
+
+    def rejected(self) -> Counter[str]:
+        return Counter(self._rejected)
+
+    # -- frames in
+
+    def _reject(self, message: str, reason: str) -> tuple[Event, ...]:
+        self._rejected[f"{message}.{reason}"] += 1
+        return (Rejected(message, reason, 1),)
+
+    def _on_encoder(self, data: bytes, now_s: float) -> tuple[Event, ...]:
+        if len(data) != self._encoder_length:
+            return self._reject("Get_Encoder_Estimates", "wrong_dlc")
+        v = self._read_encoder(int.from_bytes(data, "little"))
+        if isinstance(v, str):
+            return self._reject("Get_Encoder_Estimates", v)
+        last = self._last_sample_s
+        self._last_sample_s = now_s
+        lost = 0
+        if last is not None:  # no counter: what time says was lost
+            lost = max(0, round((now_s - last) / self._ts) - 1)
+        return (new_record(Feedback, (v[0] * TURN_RAD, now_s, lost)),)
+
+    def _on_heartbeat(self, data: bytes, now_s: float) -> tuple[Event, ...]:
+        if len(data) != self._heartbeat_length:
+            return self._reject("Heartbeat", "wrong_dlc")
+        values = self._read_heartbeat(int.from_bytes(data, "little"))
+        if isinstance(values, str):
+            return self._reject("Heartbeat", values)
+        self._axis_error = int(values[0])
+        self._axis_state = int(values[1])
+        self._part_errors = sum(1 << i for i, flag in enumerate(values[2:]) if flag)
+        self._heartbeat_s = now_s
+        requested = self._requested
+        if requested is not None and self._axis_state == requested:
+            self._confirmed = True
+        state = self._derive(now_s)
+        if state == self._state:
+            return NO_EVENTS
+        self._state = state
+        return (state,)
+
+    # -- the drive's state from what we asked and what it said
+
+    def _derive(self, now_s: float) -> DriveState:
+        wire = self.wire
+        last = self._heartbeat_s
+        if last is None:
+            return self._state
+        if now_s - last > wire.heartbeat_limit_s:
+            return DriveState(
+                DriveStatus.FAULTED,
+                0,
+                f"no heartbeat for more than wire.heartbeat_timeout ({wire.heartbeat_limit_s:g} s)",
+            )
+        error = self._axis_error
+        state = self._axis_state
+        errors = axis_error_names(self.firmware, error)
+        parts = ", ".join(f for i, f in enumerate(PART_FLAGS) if self._part_errors >> i & 1)
+        if parts:
+            errors = f"{errors}, {parts}" if error else parts
+        if self._requested != CLOSED_LOOP_CONTROL:
+            if error or parts:  # idle after a stop: the next bring-up clears it
+                return DriveState(
+                    DriveStatus.READY,
+                    error,
+                    f"{axis_state_name(state)}, axis_error {errors} (cleared at bring-up)",
+                )
+            return DriveState(DriveStatus.READY, 0, f"{axis_state_name(state)}")
+        if self._confirmed and (error or parts):
+            return DriveState(
+                DriveStatus.FAULTED, error, f"axis_error {errors} ({axis_state_name(state)})"
+            )
+        if self._confirmed and state != CLOSED_LOOP_CONTROL:
+            return DriveState(
+                DriveStatus.FAULTED,
+                error,
+                f"left CLOSED_LOOP_CONTROL unrequested: the heartbeat shows "
+                f"{axis_state_name(state)}, axis_error {errors}",
+            )
+        if self._confirmed:
+            return _ENABLED
+        if now_s - self._requested_s > wire.state_timeout_s:
+            return DriveState(
+                DriveStatus.FAULTED,
+                error,
+                f"Set_Axis_State(CLOSED_LOOP_CONTROL) not confirmed within "
+                f"{wire.state_timeout_s:g} s: the heartbeat shows {axis_state_name(state)}, "
+                f"axis_error {errors}",
+            )
+        return _COMING_UP
+
+    # -- frames out
+
+    def _frame(self, name: str, values: tuple[int, ...]) -> Frame:
+        layout = self._layouts[name]
+        raw = layout.write_int(list(values)) if layout.signals else 0
+        return self.ids[name], raw.to_bytes(layout.length, "little")
+
+    def _request(self, state: int, now_s: float) -> Frame:
+        self._requested = state
+        self._requested_s = now_s
+        self._confirmed = False
+        self._idle_late_noted = False
+        return self._frame("Set_Axis_State", (state,))
+
+    def _clear_errors(self) -> Frame:
+        layout = self._layouts["Clear_Errors"]
+        return self._frame("Clear_Errors", (0,) * len(layout.signals))  # 0.6: identify 0
+
+
+_ENABLED = DriveState(DriveStatus.ENABLED, 0, "CLOSED_LOOP_CONTROL")
+_COMING_UP = DriveState(DriveStatus.STARTING, 0, "requested CLOSED_LOOP_CONTROL")
+_NOTHING_DUE: tuple[tuple[Frame, ...], tuple[Event, ...]] = ((), NO_EVENTS)

@@ -1,0 +1,135 @@
+"""The ODrive profile end to end in the simulator: the daemon's path, CAN Simple frames on a
+virtual bus, the emulated ODrive; the fault rows that apply to this protocol."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivectl.cli import _with_wire
+from drivectl.config import DriveConfig, FaultSpec, load_drive_config, load_scenario
+from drivectl.core.supervisor import State
+from drivectl.service.safety import FaultCode
+from drivectl.sim import SimResult, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+LESSON = load_scenario(ROOT / "config/scenarios/lesson.yaml")
+DRIVECTL = load_drive_config(ROOT / "config/drive.yaml")
+TS = LESSON.sample_time_s
+
+
+def odrive(firmware: str = "0.6", heartbeat_period_s: float = 0.1) -> DriveConfig:
+    drive = _with_wire(DRIVECTL, "odrive", firmware, 0)
+    wire = dataclasses.replace(drive.service.wire, heartbeat_period_s=heartbeat_period_s)
+    return dataclasses.replace(drive, service=dataclasses.replace(drive.service, wire=wire))
+
+
+def rms(result: SimResult) -> float:
+    return float(result.summary["rms_tracking_error"])
+
+
+def first(result: SimResult, state: State) -> float:
+    c = result.columns
+    return float(c["time_s"][np.flatnonzero(c["state"] == state)[0]])
+
+
+@pytest.mark.parametrize("firmware", ["0.6", "0.5"])
+def test_the_lesson_tracks_as_with_drivectls_protocol(firmware: str) -> None:
+    # a heartbeat every sample: the bring-up's confirmation comes a sample later, so the
+    # loop starts at 0.02 s instead of 0 and the figures compare like for like
+    ours = simulate(LESSON, odrive(firmware, heartbeat_period_s=TS))
+    theirs = simulate(LESSON, DRIVECTL)
+    assert first(ours, State.ADAPTIVE) == pytest.approx(TS)
+    assert rms(ours) == pytest.approx(rms(theirs), rel=0.02)
+    assert ours.rejected == {}
+
+
+def test_with_odrives_default_heartbeat_the_loop_starts_at_the_first_confirmation() -> None:
+    ours = simulate(LESSON, odrive())  # 100 ms: requested at t = 0, confirmed at 0.1 s
+    assert first(ours, State.ADAPTIVE) == pytest.approx(0.1)
+    assert rms(ours) <= 1.1 * rms(simulate(LESSON, DRIVECTL))
+
+
+HEARTBEAT_TIMEOUT = 0.3  # 3 periods of 0.1 s
+ROWS = {
+    # fault from 5 s: where the supervisor ends, its code, applied torque 0 within
+    "heartbeat_lost": (
+        FaultSpec("stop_heartbeat", 5.0, 1.0),
+        State.SAFE_STOP,
+        FaultCode.DRIVE,
+        HEARTBEAT_TIMEOUT + TS,  # the last heartbeat came at 4.9 s
+    ),
+    "encoder_lost": (
+        FaultSpec("stop_publishing", 5.0, 1.0),
+        State.SAFE_STOP,
+        FaultCode.FEEDBACK_TIMEOUT,
+        3 * TS + TS,
+    ),
+    # the ODrive disarms on its own error at once; the next heartbeat reports it
+    "axis_error": (FaultSpec("drive_fault", 5.0, 0.5), State.SAFE_STOP, FaultCode.DRIVE, TS),
+    # nothing reaches the drive: its own watchdog (3 samples) cuts the torque
+    "watchdog": (
+        FaultSpec("bus_silence", 5.0, 1.0),
+        State.SAFE_STOP,
+        FaultCode.FEEDBACK_TIMEOUT,
+        3 * TS + TS,
+    ),
+    "nan_velocity": (
+        FaultSpec("nan_payload", 5.0, 0.5),
+        State.FAULT,
+        FaultCode.INVALID_FRAMES,
+        3 * TS + TS,
+    ),
+    "garbage_frames": (
+        FaultSpec("corrupt_crc", 5.0, 0.5),
+        State.FAULT,
+        FaultCode.INVALID_FRAMES,
+        3 * TS + TS,
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(ROWS))
+def test_odrive_fault_rows(name: str) -> None:
+    fault, state, code, within_s = ROWS[name]
+    scenario = dataclasses.replace(LESSON, duration_s=12.0, faults=(fault,))
+    drive = odrive()
+    c = simulate(scenario, drive).columns
+    assert State(int(c["state"][-1])) is state
+    assert FaultCode(int(c["fault_code"][-1])) is code
+    processed = np.isfinite(c["reference_model"])
+    assert np.all(np.isfinite(c["control"][processed]))
+    assert np.max(np.abs(c["control"][processed])) <= drive.control.torque_limit
+    t, applied = c["time_s"], c["applied_control"]
+    zero = t[(t >= fault.start_s - 1e-9) & (applied == 0.0)]
+    assert zero.size and zero[0] - fault.start_s <= within_s + 1e-9, zero[:1]
+    assert np.all(applied[t >= zero[0] - 1e-9] == 0.0)  # and stays off
+
+
+def test_estop_on_fault_sends_the_drives_estop() -> None:
+    from drivectl.build import make_emulator, make_link
+    from drivectl.service.controller import Controller
+    from drivectl.service.reference_source import ProfileReference
+
+    drive = odrive()
+    wire = dataclasses.replace(drive.service.wire, estop_on_fault=True)
+    drive = dataclasses.replace(drive, service=dataclasses.replace(drive.service, wire=wire))
+    scenario = dataclasses.replace(
+        LESSON, faults=(FaultSpec("velocity_spike", 1.0, 0.0, magnitude=500.0),)
+    )
+    protocol, host = make_link(drive)
+    ctl = Controller(drive, protocol, host, ProfileReference(scenario.reference, TS, 0))
+    emu = make_emulator(scenario, drive)
+    sent: list[int] = []
+    for k in range(100):
+        for can_id, data in emu.publish():
+            for out in ctl.on_frame(can_id, data, k * TS).frames:
+                sent.append(out[0])
+                emu.on_frame(*out, k * TS)
+        emu.advance()
+    assert ctl.safety.state is State.FAULT  # overspeed
+    assert 0x002 in sent  # Estop (node 0)
+    assert emu.axis_error & 0x2000000  # ESTOP_REQUESTED, latched in the drive
