@@ -11,11 +11,28 @@ compiled code is still slow in a way the source cannot show.
   ``math.isfinite`` is not one of mypyc's native primitives (``isnan`` and ``isinf``
   are), so it would be a call into the math module on every sample; this is a native
   call of a one-line function.
+- The enum members the per-sample path compares against, as module constants: a
+  compiled module reads an enum member as an attribute of a Python class, 0.09 us a
+  read (measured, a mypyc-compiled loop: 110 ns against 24 ns for the constant); the
+  path reads about ten a sample.
 """
 
 from __future__ import annotations
 
+from drivectl.core.supervisor import Flag, State
+from drivectl.protocols.base import DriveStatus
+
 new_record = tuple.__new__
+
+INIT = State.INIT
+ADAPTIVE = State.ADAPTIVE
+FALLBACK = State.FALLBACK
+STOPPING = State.STOPPING
+ENABLED = DriveStatus.ENABLED
+FAULTED = DriveStatus.FAULTED
+RESIDUAL = int(Flag.RESIDUAL)
+BOUND_CONTACT = int(Flag.BOUND_CONTACT)
+SATURATION_FREEZE = int(Flag.SATURATION_FREEZE)
 
 
 def finite(x: float) -> bool:

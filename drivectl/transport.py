@@ -46,6 +46,7 @@ class RxFrame(NamedTuple):
     data: bytes
     timestamp_s: float  # the bus's receive timestamp (epoch seconds)
     is_error: bool = False
+    is_remote: bool = False  # an RTR request (no data)
 
 
 def bus_state_from_error_frame(error_class: int, data: bytes) -> BusState | None:
@@ -200,7 +201,9 @@ class Transport:
                 self.state = new_state
             return RxFrame(msg.arbitration_id, data, msg.timestamp, True)
         # without RxFrame's Python-level __new__ (twice a sample in the simulator)
-        return new_record(RxFrame, (msg.arbitration_id, data, msg.timestamp, False))
+        return new_record(
+            RxFrame, (msg.arbitration_id, data, msg.timestamp, False, msg.is_remote_frame)
+        )
 
     def _recv_virtual(self, timeout_s: float | None) -> can.Message | None:
         """BusABC.recv for the in-process virtual bus, with the id filter as a set lookup."""
@@ -286,6 +289,6 @@ class CanLog:
 def read_can_log(path: str | Path) -> list[RxFrame]:
     """All data frames of a log python-can can read (for replay and tests)."""
     return [
-        RxFrame(m.arbitration_id, bytes(m.data), m.timestamp, m.is_error_frame)
+        RxFrame(m.arbitration_id, bytes(m.data), m.timestamp, m.is_error_frame, m.is_remote_frame)
         for m in can.LogReader(str(path))
     ]

@@ -275,3 +275,32 @@ def _near_faces(box: ParameterBox, near: float) -> tuple[float, float, float, fl
         box.d_min + near * wd,
         box.d_max - near * wd,
     )
+
+
+class FramePeriod:
+    """The feedback frames' mean period over windows of ``window_s``: ``add(t)`` returns the
+    mean of a window just completed, else None.  (``sample_time`` must equal the drive's
+    message period; a drive sending at another rate shows here within one window.)"""
+
+    __slots__ = ("_count", "_first_s", "_last_s", "window_s")
+
+    def __init__(self, window_s: float = 1.0) -> None:
+        self.window_s = window_s
+        self._first_s: float | None = None
+        self._last_s = 0.0
+        self._count = 0
+
+    def add(self, t_s: float) -> float | None:
+        first = self._first_s
+        if first is None:
+            self._first_s = t_s
+            self._count = 0
+            return None
+        self._count += 1
+        self._last_s = t_s
+        if t_s - first < self.window_s:
+            return None
+        mean = (t_s - first) / self._count
+        self._first_s = t_s
+        self._count = 0
+        return mean

@@ -28,6 +28,14 @@ class State(IntEnum):  # the numbers go on the wire (ControllerStatus.State)
     FAULT = 5
 
 
+class Flag(IntEnum):  # bits of the telemetry's "monitors" column: which monitor spoke
+    RESIDUAL = 1
+    BOUND_CONTACT = 2
+    SATURATION_FREEZE = 4
+    LOW_EXCITATION = 8
+    STALE_SETPOINT = 16
+
+
 class Trigger(StrEnum):
     START = "start"  # valid feedback, drive enabled, enable requested
     DISTRUST = "distrust"  # residual over threshold, or an estimate pinned at a bound

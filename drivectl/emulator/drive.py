@@ -96,8 +96,11 @@ class DriveEmulator(EmulatedMotor):
             return bytes(raw)
         return data
 
-    def on_frame(self, can_id: int, data: bytes, t_s: float) -> None:
-        """A frame received at ``t_s`` (seconds since t_0)."""
+    def on_frame(self, can_id: int, data: bytes, t_s: float, remote: bool = False) -> None:
+        """A frame received at ``t_s`` (seconds since t_0); drivectl's drive answers no
+        RTR requests (``remote`` frames are ignored)."""
+        if remote:
+            return
         if can_id != self.profile.command_id or self._active("bus_silence"):
             return
         cmd = self.profile.decode_command(can_id, data)

@@ -199,7 +199,7 @@ class OdriveEmulator(EmulatedMotor):
         self._received = 0.0
 
     def _on_watchdog_trip(self) -> None:
-        self.tripped = False  # the motor's flag: here the error bit holds it
+        # (the motor's ``tripped`` stays set until Clear_Errors: the truth's column)
         self._error(self._errors["watchdog"])
 
     def advance(self) -> Any:

@@ -114,7 +114,7 @@ def run_emulator(
                     break
                 frame = transport.recv(remaining)
                 if frame is not None and not frame.is_error:
-                    emulator.on_frame(frame.can_id, frame.data, monotonic() - t0)
+                    emulator.on_frame(frame.can_id, frame.data, monotonic() - t0, frame.is_remote)
             if stop.is_set():
                 break
             if monotonic() - deadline > ts:

@@ -27,12 +27,12 @@ from drivectl.codec import ControllerStatus
 from drivectl.config import DriveConfig
 from drivectl.core.estimators import Estimator
 from drivectl.core.loop import StepResult
+from drivectl.core.monitors import FramePeriod
 from drivectl.core.supervisor import State, Trigger
-from drivectl.fast import new_record
+from drivectl.fast import ENABLED, FALLBACK, FAULTED, INIT, new_record
 from drivectl.protocols.base import (
     DriveProtocol,
     DriveState,
-    DriveStatus,
     DriveTiming,
     Event,
     Feedback,
@@ -46,12 +46,8 @@ from drivectl.service.reference_source import ReferenceSource
 from drivectl.service.safety import TORQUE_OFF_STATES, Safety, Transitioned
 
 STOPPED_STATES = TORQUE_OFF_STATES
+PERIOD_TOLERANCE = 0.1  # the frames' measured period against sample_time
 MOVING_STATES = (State.ADAPTIVE, State.FALLBACK, State.STOPPING)
-# enum members as module constants: a class attribute lookup costs ~0.2 us per sample here
-_INIT = State.INIT
-_FALLBACK = State.FALLBACK
-_ENABLED = DriveStatus.ENABLED
-_FAULTED = DriveStatus.FAULTED
 
 
 class Sample(NamedTuple):
@@ -87,6 +83,8 @@ class Controller:
         "_estop_on_fault",
         "_notes",
         "_on_setpoint",
+        "_period",
+        "_period_off",
         "_read",
         "_status_countdown",
         "_status_every",
@@ -126,6 +124,8 @@ class Controller:
         self.k = 0
         self._notes: list[Note] = []
         self._estop_on_fault = drive.service.wire.estop_on_fault
+        self._period = FramePeriod()
+        self._period_off = False
         self._on_setpoint = drive.service.enable == "on_setpoint"
         self._status_every = max(1, round(1.0 / (drive.service.status_rate_hz * self.ts)))
         self._status_countdown = 0
@@ -182,19 +182,22 @@ class Controller:
         y = fb.velocity_rad_s
         now_s = fb.time_s
         safety.on_sample(y, now_s)
+        period = self._period.add(now_s)
+        if period is not None:
+            self._check_period(period)
         want = self.reference.enable_request if self._on_setpoint else True
         supervisor = safety.supervisor
         state = supervisor.state
-        if state is _INIT:
+        if state is INIT:
             status = safety.drive_state.status
             if not want:
                 out.extend(protocol.disable(now_s))
                 return None
-            if status is _FAULTED:
+            if status is FAULTED:
                 out.extend(protocol.clear_faults(now_s))
                 return None
             bring_up = protocol.enable(now_s)
-            if status is not _ENABLED:
+            if status is not ENABLED:
                 # the bring-up's next step, or (waiting for the drive) zero torque: the
                 # drive's command watchdog is fed every sample
                 out.extend(bring_up or (protocol.torque(0.0),))
@@ -203,7 +206,7 @@ class Controller:
             self.k = 0
             self.loop.reset()
             self._notes.append(Note(Severity.INFO, "drive enabled: adaptive loop running"))
-        elif not want and (state is State.ADAPTIVE or state is _FALLBACK):
+        elif not want and (state is State.ADAPTIVE or state is FALLBACK):
             safety.request_stop(y)
         if fb.lost:
             self.loop.gap()
@@ -306,6 +309,27 @@ class Controller:
         self.safety.request_reset(now_s)
         return self._finish([], None, now_s)
 
+    def _check_period(self, period_s: float) -> None:
+        """Said once when the frames come at another rate than ``sample_time`` (by more than
+        10 % over a second), and once when they agree again."""
+        off = abs(period_s / self.ts - 1.0) > PERIOD_TOLERANCE
+        if off is self._period_off:
+            return
+        self._period_off = off
+        if off:
+            self._notes.append(
+                Note(
+                    Severity.WARNING,
+                    f"feedback frames come every {period_s * 1e3:.3g} ms over the last second, "
+                    f"but sample_time is {self.ts * 1e3:g} ms ({self.drive.source}): set the "
+                    "drive's message rate or sample_time so that they agree",
+                )
+            )
+        else:
+            self._notes.append(
+                Note(Severity.INFO, f"feedback frames every {period_s * 1e3:.3g} ms again")
+            )
+
     def _announce(self, timing: DriveTiming) -> None:
         n = self.drive.control.input_delay_samples
         mode = timing.latch
@@ -345,7 +369,7 @@ class Controller:
                 bool(res is not None and res.adapted),
                 est.frozen,
                 bool(res is not None and res.saturated),
-                state is _FALLBACK,
+                state is FALLBACK,
             ),
         )
 
@@ -359,5 +383,5 @@ _IDLE = Handled([], None, [])  # shared, never appended to: nothing happened
 
 def _drive_note(protocol: DriveProtocol, state: DriveState) -> Note:
     code = f" (code 0x{state.code:X})" if state.code else ""
-    severity = Severity.WARNING if state.status is _FAULTED else Severity.INFO
+    severity = Severity.WARNING if state.status is FAULTED else Severity.INFO
     return Note(severity, f"drive {protocol.name} node {protocol.node_id}: {state.text}{code}")

@@ -24,6 +24,15 @@ from drivectl.core.loop import AdaptiveLoop, Mode, StepResult
 from drivectl.core.monitors import BoundContact, EventRate, Excitation, WindowedRms, WindowedShare
 from drivectl.core.supervisor import Action, State, Supervisor, Trigger
 from drivectl.core.zoh import DiscretePlant
+from drivectl.fast import (
+    ADAPTIVE,
+    BOUND_CONTACT,
+    FALLBACK,
+    FAULTED,
+    RESIDUAL,
+    SATURATION_FREEZE,
+    STOPPING,
+)
 from drivectl.protocols.base import DriveState, DriveStatus, Note, Severity
 
 
@@ -41,14 +50,6 @@ class FaultCode(IntEnum):  # ControllerStatus.FaultCode
     DELAY_MISMATCH = 10
 
 
-class Flag(IntEnum):  # bits of the telemetry's "monitors" column
-    RESIDUAL = 1
-    BOUND_CONTACT = 2
-    SATURATION_FREEZE = 4
-    LOW_EXCITATION = 8
-    STALE_SETPOINT = 16
-
-
 class Transitioned(NamedTuple):
     """A transition the table made, with the fault code it set."""
 
@@ -60,15 +61,6 @@ class Transitioned(NamedTuple):
 
 
 TORQUE_OFF_STATES = (State.SAFE_STOP, State.FAULT)
-
-# enum members as module constants: a class attribute lookup costs ~0.2 us per sample here
-_ADAPTIVE = State.ADAPTIVE
-_FALLBACK = State.FALLBACK
-_STOPPING = State.STOPPING
-_RESIDUAL = int(Flag.RESIDUAL)
-_BOUND_CONTACT = int(Flag.BOUND_CONTACT)
-_SATURATION_FREEZE = int(Flag.SATURATION_FREEZE)
-_FAULTED = DriveStatus.FAULTED
 
 
 class Safety:
@@ -159,13 +151,13 @@ class Safety:
         protocol's frames for TORQUE_OFF)."""
         loop = self.loop
         if action is Action.RUN_ADAPTIVE:
-            if before is _FALLBACK:
+            if before is FALLBACK:
                 self._adaptive_again()
             loop.set_mode(Mode.ADAPT)
         elif action is Action.RUN_FALLBACK:
             self._start_fallback(reference, y)
         elif action is Action.RAMP_DOWN:
-            if before is not _STOPPING:
+            if before is not STOPPING:
                 self._begin_stop(y)
             if loop.mode is Mode.BACKGROUND:
                 loop.set_mode(Mode.FROZEN)  # the learner lives only in FALLBACK
@@ -210,7 +202,7 @@ class Safety:
 
     def on_drive_state(self, state: DriveState) -> None:
         self.drive_state = state
-        self._drive_faulted = state.status is _FAULTED
+        self._drive_faulted = state.status is FAULTED
         if self._drive_faulted:
             self.fire(Trigger.DRIVE_FAULT, FaultCode.DRIVE)
 
@@ -250,7 +242,7 @@ class Safety:
         """The configured model is known wrong (the drive announces another input delay):
         FALLBACK from now on (or from the start), never back to ADAPTIVE in this run."""
         self.adaptation_blocked = True
-        if self.state is _ADAPTIVE:
+        if self.state is ADAPTIVE:
             self.fire(Trigger.DISTRUST, FaultCode.DELAY_MISMATCH)
 
     def shape_command(self, res: StepResult, reference: float, y: float) -> float:
@@ -259,13 +251,13 @@ class Safety:
         self._monitor(res, reference, y)
         state = self.supervisor.state
         u_prev = self._u_prev_sent
-        if state is _ADAPTIVE and before is not _FALLBACK:
+        if state is ADAPTIVE and before is not FALLBACK:
             u = res.command
-        elif state is _FALLBACK or state is _ADAPTIVE:
+        elif state is FALLBACK or state is ADAPTIVE:
             # (back in ADAPTIVE this very sample: the law's candidate was computed with the
             # estimates of before; the PI's command once more, the law's from the next)
             u = shape(self.pi.command(reference, y), u_prev, self._limit, self._max_step)
-        elif state is _STOPPING:
+        elif state is STOPPING:
             self._stop_ref = math.copysign(
                 max(0.0, abs(self._stop_ref) - self.cfg.stop_decel_rad_s2 * self.ts), self._stop_ref
             )
@@ -291,22 +283,22 @@ class Safety:
         rms = residual.add(eps)
         self.min_eigenvalue = self.excitation.add(y, applied)
         if residual.full and rms > cfg.residual_threshold_rad_s:
-            flags = _RESIDUAL
+            flags = RESIDUAL
         share = self.saturation.add(saturated)
-        if state_before is _ADAPTIVE:
+        if state_before is ADAPTIVE:
             bound = self.bound
             if bound.add(self.loop.estimator.projected, a_hat, b_hat, d_hat):
-                flags |= _BOUND_CONTACT
+                flags |= BOUND_CONTACT
             # estimates the projection touched lately, or on a face: no model to fall back
             # on, however well they predict at one operating point
             pinned = bound.share > 0.0 or bound.pinned(a_hat, b_hat, d_hat)
             if share > cfg.saturation_share:
-                flags |= _SATURATION_FREEZE
+                flags |= SATURATION_FREEZE
                 self.loop.set_mode(Mode.HOLD)
             else:
                 self.loop.set_mode(Mode.ADAPT)
-            if flags & (_RESIDUAL | _BOUND_CONTACT):
-                code = FaultCode.RESIDUAL if flags & _RESIDUAL else FaultCode.BOUND_CONTACT
+            if flags & (RESIDUAL | BOUND_CONTACT):
+                code = FaultCode.RESIDUAL if flags & RESIDUAL else FaultCode.BOUND_CONTACT
                 self.fire(Trigger.DISTRUST, code, reference, y)
             else:
                 # trusted: the last estimates and command after a whole residual window
@@ -319,7 +311,7 @@ class Safety:
                     if self._since_outlier >= self._window and rms < half and not pinned:
                         self.trusted = (a_hat, b_hat, d_hat)
                         self._u_good = self._u_prev_sent
-        elif state_before is _FALLBACK:
+        elif state_before is FALLBACK:
             half = self._half_threshold
             good = residual.full and rms < half
             pinned = self.bound.pinned(a_hat, b_hat, d_hat)  # (frozen: the trusted estimates)

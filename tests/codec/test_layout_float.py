@@ -25,15 +25,15 @@ def layout():  # type: ignore[no-untyped-def]
 
 def test_a_float_signal_is_the_float_its_bits_hold() -> None:
     # 1.5 is 0x3FC00000 and -2.0 is 0xC0000000 in IEEE-754 float32, little-endian here
-    assert layout().unpack(bytes.fromhex("0000c03f" "000000c0")) == [1.5, -2.0]
+    assert layout().unpack(bytes.fromhex("0000c03f000000c0")) == [1.5, -2.0]
     assert layout().pack([1.5, -2.0]) == bytes.fromhex("0000c03f000000c0")
 
 
 def test_nan_infinity_and_out_of_range_are_refused() -> None:
-    assert layout().unpack(bytes.fromhex("0000c07f" "00000000")) == "non_finite"  # nan
-    assert layout().unpack(bytes.fromhex("00000000" "0000807f")) == "non_finite"  # +inf
+    assert layout().unpack(bytes.fromhex("0000c07f00000000")) == "non_finite"  # nan
+    assert layout().unpack(bytes.fromhex("000000000000807f")) == "non_finite"  # +inf
     # 1000.5 (0x447A2000) is outside the DBC's [-1000, 1000]
-    assert layout().unpack(bytes.fromhex("00207a44" "00000000")) == "out_of_range"
+    assert layout().unpack(bytes.fromhex("00207a4400000000")) == "out_of_range"
     with pytest.raises(FrameError, match='signal "Speed"'):
         layout().pack([float("nan"), 0.0])
 

@@ -154,3 +154,12 @@ def test_bound_contact_near_a_is_in_terms_of_friction() -> None:
     contact = BoundContact(wide, 4)
     contact.add(True, 0.5, 1.0, 0.0)
     assert [contact.add(False, 0.999996 - 1e-9, 1.0, 0.0) for _ in range(3)][-1]
+
+
+def test_frame_period_is_the_mean_over_each_window() -> None:
+    from drivectl.core.monitors import FramePeriod
+
+    p = FramePeriod(1.0)
+    means = [p.add(0.01 * k) for k in range(251)]
+    done = [m for m in means if m is not None]
+    assert done == [pytest.approx(0.01), pytest.approx(0.01)]  # at 1.0 s and 2.0 s

@@ -282,3 +282,19 @@ def test_notes_carry_their_severity() -> None:
     assert (Severity.WARNING, fault) in w.notes
     supervisor = [n.severity for n in w.notes if n.text.startswith("supervisor:")]
     assert supervisor == [Severity.INFO, Severity.WARNING]  # INIT -> ADAPTIVE -> SAFE_STOP
+
+
+def test_a_drive_sending_at_another_rate_than_sample_time_is_said_once() -> None:
+    w = Wire()
+    t = 0.0
+    for _ in range(120):  # 23 ms apart for 2.8 s, sample_time 20 ms: 15 % off
+        w.feed(t=t)
+        t += 0.023
+    (warning,) = [n for n in w.texts(Severity.WARNING) if "feedback frames" in n]
+    assert warning.startswith("feedback frames come every 23 ms over the last second, but ")
+    for _ in range(120):  # then at 20.4 ms: within 10 %
+        w.feed(t=t)
+        t += 0.0204
+    assert [n for n in w.texts(Severity.INFO) if "feedback frames" in n] == [
+        "feedback frames every 20.4 ms again"
+    ]

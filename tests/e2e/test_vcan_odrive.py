@@ -1,0 +1,179 @@
+"""The daemon and an emulated ODrive as separate processes on vcan0 (CAN Simple, 0.6)."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import signal
+import time
+from pathlib import Path
+
+import cantools
+
+from drivectl.config import load_drive_config, load_scenario
+from drivectl.sim import simulate
+from drivectl.transport import read_can_log
+
+from .conftest import ROOT, drivectl
+from .test_vcan import process, sniffing, wait_for
+
+SCENARIO = "config/scenarios/lesson.yaml"
+NODE = 3
+DB = cantools.database.load_file(ROOT / "config/odrive-cansimple-0.6.dbc")
+
+
+def odrive_config(tmp_path: Path, channel: str) -> Path:
+    """config/drive.yaml (the lesson's motor at 20 ms) with an ODrive on ``channel``."""
+    text = (ROOT / "config/drive.yaml").read_text()
+    wire = text[text.index("wire:\n") : text.index("enable: ")]
+    odrive = (
+        "wire:\n  profile: odrive\n  firmware: '0.6'\n"
+        f"  node_id: {NODE}\n  dbc: {ROOT / 'config/odrive-cansimple-0.6.dbc'}\n"
+        f"host:\n  node_id: 1\n  dbc: {ROOT / 'config/drivectl.dbc'}\n"
+    )
+    text = text.replace(wire, odrive).replace("channel: vcan0", f"channel: {channel}")
+    path = tmp_path / "odrive.yaml"
+    path.write_text(text)
+    return path
+
+
+def emulate(config: Path, truth: Path, duration: str, scenario: str = SCENARIO) -> list[str]:
+    return drivectl(
+        "emulate", scenario, "--config", str(config), "--truth", str(truth), "--duration", duration
+    )
+
+
+def decoded(frames: list, name: str) -> list[tuple[float, dict]]:  # type: ignore[type-arg]
+    message = DB.get_message_by_name(name)
+    can_id = NODE << 5 | message.frame_id
+    return [(f.timestamp_s, message.decode(f.data)) for f in frames if f.can_id == can_id]
+
+
+def tracking_rms(truth_csv: Path, telemetry_csv: Path, settle_s: float) -> float:
+    """RMS of (true velocity - reference model), the daemon's rows aligned to the drive's by
+    the measured velocity (float32 turns/s on this wire: equal to 1e-4 rad/s)."""
+    truth = list(csv.DictReader(truth_csv.open()))
+    rows = list(csv.DictReader(telemetry_csv.open()))
+    measured = [float(r["velocity_measured"]) for r in truth]
+    seen = [float(r["velocity_measured"]) for r in rows]
+    moving = next(j for j, v in enumerate(seen) if abs(v) > 0.5)  # past the noise at rest
+    offset = next(
+        k - moving
+        for k in range(moving, len(measured) - 20)
+        if all(math.isclose(measured[k + j], seen[moving + j], abs_tol=1e-4) for j in range(20))
+    )
+    err = [
+        float(truth[offset + j]["velocity"]) - float(r["reference_model"])
+        for j, r in enumerate(rows)
+        if 0 <= offset + j < len(truth) and float(r["time_s"]) >= settle_s
+    ]
+    return math.sqrt(sum(e * e for e in err) / len(err))
+
+
+def test_an_odrive_tracks_and_sigterm_leaves_it_idle_with_zero_torque(
+    vcan0: str, tmp_path: Path
+) -> None:
+    config = odrive_config(tmp_path, vcan0)
+    truth, telemetry = tmp_path / "truth.csv", tmp_path / "telemetry.csv"
+    duration = 12.0
+    run = drivectl("run", "--config", str(config), "--telemetry", str(telemetry))
+    with (
+        sniffing(vcan0, tmp_path / "candump.log"),
+        process(run, tmp_path / "daemon.txt") as daemon,
+    ):
+        wait_for(tmp_path / "daemon.txt", "started:")
+        with process(emulate(config, truth, "60"), tmp_path / "emulator.txt") as emulator:
+            wait_for(tmp_path / "daemon.txt", "adaptive loop running")
+            time.sleep(duration)
+            daemon.send_signal(signal.SIGTERM)
+            assert daemon.wait(30) == 0
+            time.sleep(0.5)
+            emulator.send_signal(signal.SIGTERM)
+            emulator.wait(30)
+    frames = list(read_can_log(tmp_path / "candump.log"))
+    log = (tmp_path / "daemon.txt").read_text()
+    assert "drive odrive node 3: CLOSED_LOOP_CONTROL" in log
+    # the last commands on the bus: torque 0, then IDLE, twice (candump saw them)
+    ours = [f for f in frames if f.can_id in (NODE << 5 | 0x0E, NODE << 5 | 0x07)]
+    tail = [
+        (f.can_id & 0x1F, DB.get_message_by_frame_id(f.can_id & 0x1F).decode(f.data))
+        for f in ours[-4:]
+    ]
+    assert (
+        tail
+        == [
+            (0x0E, {"Input_Torque": 0.0}),
+            (0x07, {"Axis_Requested_State": 1}),
+        ]
+        * 2
+    )
+    # and the drive went idle: its heartbeats after the stop say so
+    stop = ours[-4].timestamp_s
+    after = [m for t, m in decoded(frames, "Heartbeat") if t > stop + 0.2]
+    assert after and all(m["Axis_State"] == 1 for m in after)
+    # it tracked: near the sim's figure for the same settings.  The ODrive applies a
+    # torque when it arrives (on_receipt): the daemon's latency, a few ms of the 20 ms in
+    # the TCG VM (0 in the sim), is a fraction of a sample of input delay the model does
+    # not have, hence the margin (measured here: 0.025 rad/s against the sim's 0.004)
+    rms = tracking_rms(truth, telemetry, 3.0)
+    scenario = dataclasses.replace(
+        load_scenario(ROOT / SCENARIO), duration_s=duration, settle_time_s=3.0
+    )
+    sim = simulate(scenario, load_drive_config(config)).summary["rms_tracking_error"]
+    print(f"odrive on vcan0: tracking {rms:.5f} rad/s RMS from 3 s, the sim's {sim:.5f}")
+    assert rms <= 1.25 * sim + 0.04, (rms, sim)
+
+
+def test_sigkill_of_the_daemon_lets_the_odrive_watchdog_disarm_it(
+    vcan0: str, tmp_path: Path
+) -> None:
+    config = odrive_config(tmp_path, vcan0)
+    truth = tmp_path / "truth.csv"
+    with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
+        wait_for(tmp_path / "daemon.txt", "started:")
+        with process(emulate(config, truth, "10"), tmp_path / "emulator.txt") as emulator:
+            wait_for(tmp_path / "daemon.txt", "adaptive loop running")
+            time.sleep(4.0)  # at 6 rad/s: torque flows
+            daemon.send_signal(signal.SIGKILL)
+            assert emulator.wait(120) == 0
+    rows = list(csv.DictReader(truth.open()))
+    torque = [abs(float(r["applied_torque"])) for r in rows]
+    tripped = [r["watchdog_tripped"] == "1" for r in rows]
+    first_trip = tripped.index(True)
+    last_torque = max(k for k in range(first_trip) if torque[k] > 0.05)
+    assert first_trip - last_torque <= 4  # the watchdog: 3 periods, plus one
+    assert all(t == 0.0 for t in torque[first_trip:])
+    assert "watchdog tripped" in (tmp_path / "emulator.txt").read_text()
+
+
+def test_an_axis_error_mid_run_stops_within_a_sample_with_its_name(
+    vcan0: str, tmp_path: Path
+) -> None:
+    config = odrive_config(tmp_path, vcan0)
+    scenario = tmp_path / "scenario.yaml"
+    faults = "faults:\n  - {kind: drive_fault, start: 6.0, duration: 0.0}\n"
+    scenario.write_text((ROOT / SCENARIO).read_text() + faults)
+    with (
+        sniffing(vcan0, tmp_path / "candump.log"),
+        process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon,
+    ):
+        wait_for(tmp_path / "daemon.txt", "started:")
+        args = emulate(config, tmp_path / "truth.csv", "9", str(scenario))
+        with process(args, tmp_path / "emulator.txt") as emulator:
+            assert emulator.wait(120) == 0
+        daemon.send_signal(signal.SIGTERM)
+        assert daemon.wait(30) == 0
+    log = (tmp_path / "daemon.txt").read_text()
+    assert "ADAPTIVE -> SAFE_STOP on drive_fault" in log
+    assert "DRV_FAULT" in log  # decoded by name
+    frames = list(read_can_log(tmp_path / "candump.log"))
+    reported = next(t for t, m in decoded(frames, "Heartbeat") if m["Axis_Error"] & 0x20)
+    idle = next(
+        t
+        for t, m in decoded(frames, "Set_Axis_State")
+        if t >= reported and m["Axis_Requested_State"] == 1
+    )
+    reaction = idle - reported
+    print(f"axis error: IDLE requested {reaction * 1e3:.1f} ms after the heartbeat reported it")
+    assert reaction <= 0.02 + 0.10  # one sample, and the VM's scheduling (TCG)
