@@ -43,6 +43,7 @@ NATIVE_MODULES = [
     "drivectl/service/reference_source.py",
     "drivectl/service/safety.py",
     "drivectl/service/telemetry.py",
+    "drivectl/service/warm_up.py",
     "drivectl/sim.py",
     "drivectl/sim_record.py",
     "drivectl/transport.py",

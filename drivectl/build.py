@@ -9,7 +9,7 @@ from typing import Any
 
 from drivectl.codec import DrivectlProfile
 from drivectl.codec.layout import MessageLayout, compile_database
-from drivectl.config import DriveConfig, EstimatorConfig, Scenario
+from drivectl.config import DriveConfig, EstimatorConfig, GradientConfig, RlsConfig, Scenario
 from drivectl.core.blocks import BlockMeans, block_box, to_block
 from drivectl.core.estimators import Estimator, NormalizedGradient
 from drivectl.core.loop import AdaptiveLoop, LoopSettings
@@ -25,25 +25,23 @@ from drivectl.service.host import HostLink
 
 
 def make_estimator(cfg: EstimatorConfig, sample_time_s: float) -> Estimator:
-    if cfg.kind == "normalized_gradient":
+    if isinstance(cfg, GradientConfig):
         return NormalizedGradient(
             cfg.gain, cfg.normalization, cfg.dead_zone, cfg.bounds, cfg.initial
         )
-    if cfg.kind == "rls":
-        m = cfg.block_samples(sample_time_s)
-        if m == 1:
-            return _rls(cfg, sample_time_s, cfg.bounds, cfg.initial)
-        # the block model is the motor sampled at m Ts: its box from the motor's ranges
-        # where the config gives them, else one holding every model of the (a, b, d) box
-        period_s = m * sample_time_s
-        box = block_box(cfg.bounds, m) if cfg.physical is None else cfg.physical.box(period_s)
-        inner = _rls(cfg, period_s, box, box.project(*to_block(cfg.initial, m)))
-        return BlockMeans(inner, m, cfg.bounds)
-    raise ValueError(f"unknown estimator kind {cfg.kind!r}")  # config validation prevents this
+    m = cfg.block_samples(sample_time_s)
+    if m == 1:
+        return _rls(cfg, sample_time_s, cfg.bounds, cfg.initial)
+    # the block model is the motor sampled at m Ts: its box from the motor's ranges
+    # where the config gives them, else one holding every model of the (a, b, d) box
+    period_s = m * sample_time_s
+    box = block_box(cfg.bounds, m) if cfg.physical is None else cfg.physical.box(period_s)
+    inner = _rls(cfg, period_s, box, box.project(*to_block(cfg.initial, m)))
+    return BlockMeans(inner, m, cfg.bounds)
 
 
 def _rls(
-    cfg: EstimatorConfig, period_s: float, box: ParameterBox, initial: DiscretePlant
+    cfg: RlsConfig, period_s: float, box: ParameterBox, initial: DiscretePlant
 ) -> RecursiveLeastSquares:
     return RecursiveLeastSquares(
         1.0 - period_s / cfg.memory_s, cfg.dead_zone, box, initial, default_covariance(box)

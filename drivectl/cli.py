@@ -123,7 +123,7 @@ def _with_wire(
     drive: DriveConfig, profile: str | None, firmware: str | None, node_id: int | None
 ) -> DriveConfig:
     """The config's wire with the command line's --profile, --firmware and --node-id."""
-    from drivectl.config_schema import Node
+    from drivectl.config.schema import Node
     from drivectl.protocols.registry import protocol_module
 
     wire = drive.service.wire

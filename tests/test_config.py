@@ -453,3 +453,20 @@ def test_a_config_at_another_sample_time_keeps_its_motor() -> None:
     assert fast.sample_time_s == 0.001
     assert fast.estimator.bounds == fast.estimator.physical.box(0.001)  # type: ignore[union-attr]
     assert fast.estimator.initial == pytest.approx(tuple(discretize(0.02, 0.22, 0.4, 0.0, 0.001)))
+
+
+def test_the_estimator_config_is_tagged_by_its_kind(tmp_path: Path) -> None:
+    from drivectl.config import GradientConfig, RlsConfig, with_kind
+
+    rls = load_drive_config(ROOT / "config/drive.yaml").estimator
+    assert isinstance(rls, RlsConfig) and rls.kind == "rls" and not hasattr(rls, "gain")
+    text = (
+        (ROOT / "config/drive.yaml").read_text().replace("kind: rls ", "kind: normalized_gradient ")
+    )
+    path = tmp_path / "ng.yaml"
+    path.write_text(text.replace("dbc: drivectl.dbc", f"dbc: {ROOT / 'config/drivectl.dbc'}"))
+    ng = load_drive_config(path).estimator
+    assert isinstance(ng, GradientConfig) and (ng.gain, ng.normalization) == (0.55, 1.0)
+    assert with_kind(rls, "normalized_gradient") == ng  # the same box, start and dead zone
+    assert with_kind(ng, "rls") == rls
+    assert with_kind(rls, "rls") is rls

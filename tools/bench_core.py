@@ -33,7 +33,14 @@ sys.path.insert(0, str(ROOT))
 
 from drivectl import build_kind  # noqa: E402
 from drivectl.build import make_loop  # noqa: E402
-from drivectl.config import Scenario, at_sample_time, load_drive_config, load_scenario  # noqa: E402
+from drivectl.config import (  # noqa: E402
+    RlsConfig,
+    Scenario,
+    at_sample_time,
+    load_drive_config,
+    load_scenario,
+    with_kind,
+)
 from drivectl.core.loop import AdaptiveLoop  # noqa: E402
 from drivectl.plant import PlantSchedule, quantize  # noqa: E402
 from drivectl.service.reference_source import ProfileReference  # noqa: E402
@@ -130,18 +137,17 @@ def main() -> None:
 
     empty = time_steps(lambda y, r: None, ys, rs)
     ng_drive = dataclasses.replace(
-        drive, estimator=dataclasses.replace(drive.estimator, kind="normalized_gradient")
+        drive, estimator=with_kind(drive.estimator, "normalized_gradient")
     )
     core = time_steps(make_loop(ng_drive).step, ys, rs)
-    rls_drive = dataclasses.replace(
-        drive, estimator=dataclasses.replace(drive.estimator, kind="rls")
-    )
+    rls_drive = dataclasses.replace(drive, estimator=with_kind(drive.estimator, "rls"))
     rls = time_steps(make_loop(rls_drive).step, ys, rs)
     core_closed = time_closed_loop(make_loop(ng_drive), scenario, rs)
     rls_closed = time_closed_loop(make_loop(rls_drive), scenario, rs)
     # the lesson at 1 ms: rls on block means (estimator.period), its reference at 1 ms
     fast = load_scenario(ROOT / "config/scenarios/lesson-1ms.yaml")
     fast_drive = at_sample_time(rls_drive, fast.sample_time_s)
+    assert isinstance(fast_drive.estimator, RlsConfig)
     profile = ProfileReference(fast.reference, fast.sample_time_s, 0)
     fast_rs = [profile.at(k % fast.samples, 0.0)[0] for k in range(args.steps)]
     rls_fast = time_closed_loop(make_loop(fast_drive), fast, fast_rs)

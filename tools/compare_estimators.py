@@ -52,6 +52,7 @@ from drivectl.config import (  # noqa: E402
     load_drive_config,
     load_scenario,
 )
+from drivectl.config import with_kind as estimator_of_kind  # noqa: E402
 from drivectl.core.zoh import DiscretePlant  # noqa: E402
 from drivectl.plant import PlantSchedule  # noqa: E402
 from drivectl.service.safety import FaultCode  # noqa: E402
@@ -123,7 +124,7 @@ def drive_for(scenario: Scenario, plants: list[DiscretePlant]) -> tuple[DriveCon
 
 
 def with_kind(drive: DriveConfig, kind: str) -> DriveConfig:
-    return dataclasses.replace(drive, estimator=dataclasses.replace(drive.estimator, kind=kind))
+    return dataclasses.replace(drive, estimator=estimator_of_kind(drive.estimator, kind))
 
 
 def parameter_error(result: SimResult) -> float:

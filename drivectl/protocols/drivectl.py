@@ -18,7 +18,7 @@ from pathlib import Path
 
 from drivectl.codec import LATCH_MODES, DrivectlProfile
 from drivectl.codec.layout import MessageLayout
-from drivectl.config_schema import Node
+from drivectl.config.schema import Node
 from drivectl.fast import new_record
 from drivectl.protocols.base import (
     NO_EVENTS,

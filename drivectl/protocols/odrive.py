@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from drivectl.codec.layout import MessageLayout
-from drivectl.config_schema import Node
+from drivectl.config.schema import Node
 from drivectl.errors import FrameError
 from drivectl.fast import new_record
 from drivectl.protocols.base import (

@@ -27,6 +27,7 @@ from drivectl.service.latency import LatencyWindow
 from drivectl.service.reference_source import make_reference
 from drivectl.service.sdnotify import Notifier, WatchdogPolicy
 from drivectl.service.telemetry import Telemetry
+from drivectl.service.warm_up import warm_up
 from drivectl.transport import BusState, CanLog, RxFrame, Transport
 
 log = logging.getLogger("drivectl.run")
@@ -96,6 +97,13 @@ class Daemon:
         note = bounds_note(self.drive)
         if note is not None:
             log.info("%s", note)
+        t_warm = time.perf_counter()
+        taken = warm_up(self.drive)
+        log.info(
+            "warmed up: %d samples of the per-sample path in memory in %.0f ms",
+            taken,
+            (time.perf_counter() - t_warm) * 1e3,
+        )
         gc.collect()
         gc.freeze()
         gc.disable()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Protocol
 
 from drivectl.codec import Setpoint
-from drivectl.config_service import ReferenceConfig
+from drivectl.config.service import ReferenceConfig
 from drivectl.core.reference import ProfileCursor, ReferenceProfile
 
 

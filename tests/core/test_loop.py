@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivectl.config import DriveConfig, Scenario, load_drive_config, load_scenario
+from drivectl.config import DriveConfig, Scenario, load_drive_config, load_scenario, with_kind
 from drivectl.core.estimators import NormalizedGradient
 from drivectl.core.loop import AdaptiveLoop, LoopSettings, Mode, StepResult
 from drivectl.core.reference import ReferenceProfile, Segment, Sine, Sines
@@ -54,7 +54,7 @@ def _delay_case(
         drive,
         # the lesson's law: its dead zone makes "no adaptation" a sharp check of the timing
         estimator=dataclasses.replace(
-            drive.estimator, kind="normalized_gradient", initial=initial, dead_zone=dead_zone
+            with_kind(drive.estimator, "normalized_gradient"), initial=initial, dead_zone=dead_zone
         ),
         control=dataclasses.replace(drive.control, input_delay_samples=control_delay),
         # the delay-blind loop itself, not the guard that holds it in FALLBACK

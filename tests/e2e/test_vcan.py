@@ -152,7 +152,7 @@ def test_tracks_like_the_sim_then_sigterm_puts_zero_torque_on_the_bus(
     assert "drive announces latch next_sample, input delay 1" in daemon_log
     assert "input_delay_samples is" not in daemon_log  # no delay mismatch warning
     # the emulator's run ended first: the supervisor saw the feedback stop
-    assert "ADAPTIVE -> SAFE_STOP on feedback_lost" in daemon_log
+    assert "ADAPTIVE -> SAFE_STOP on feedback_lost" in daemon_log, diagnose(telemetry, daemon_log)
     # a third process saw the stop: zero torque, enable off, twice
     assert commands(seen)[-2:] == [(0.0, False), (0.0, False)]
     # it tracked: within the sim's figure for the same settings (a real-time margin), from

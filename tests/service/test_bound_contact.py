@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from drivectl.build import make_estimator
-from drivectl.config import load_drive_config, load_scenario
+from drivectl.config import load_drive_config, load_scenario, with_kind
 from drivectl.core.estimators import Estimator
 from drivectl.core.supervisor import State
 from drivectl.core.zoh import DiscretePlant, ParameterBox, PhysicalRanges, discretize
@@ -111,8 +111,7 @@ def run(scenario_name: str, case: str, ts: float, kind: str) -> tuple[np.ndarray
     assert not box.contains(*discretize(*motor, ts))  # the case is what it says
     drive = load_drive_config(ROOT / "config/drive.yaml")
     estimator = dataclasses.replace(
-        drive.estimator,
-        kind=kind,
+        with_kind(drive.estimator, kind),
         bounds=box,
         initial=box.project(*discretize(*ranges.middle(), ts)),
         physical=ranges,

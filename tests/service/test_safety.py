@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drivectl.config import DriveConfig, load_drive_config, load_scenario
+from drivectl.config import DriveConfig, load_drive_config, load_scenario, with_kind
 from drivectl.core.supervisor import State
 from drivectl.sim import SimResult, simulate
 
@@ -21,7 +21,7 @@ def run(fallback_learning: bool, kind: str = "normalized_gradient") -> SimResult
     drive = load_drive_config(ROOT / "config/drive.yaml")
     safety = dataclasses.replace(drive.service.safety, fallback_learning=fallback_learning)
     service = dataclasses.replace(drive.service, safety=safety)
-    estimator = dataclasses.replace(drive.estimator, kind=kind)
+    estimator = with_kind(drive.estimator, kind)
     return simulate(WRONG, dataclasses.replace(drive, service=service, estimator=estimator))
 
 

@@ -6,161 +6,28 @@ with one line: ``<file>: <key path>: expected <what>, got <what>``.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import yaml
 
-from drivectl.config_reference import reference_profile
-from drivectl.config_schema import Node
-from drivectl.config_service import SERVICE_KEYS, ServiceConfig, parse_service
-from drivectl.core.reference import ReferenceProfile
-from drivectl.core.zoh import (
-    DiscretePlant,
-    ParameterBox,
-    PhysicalRanges,
-    discretize,
-    implied_motor,
-    resample,
+from drivectl.config.model import (
+    ControlConfig,
+    DriveConfig,
+    EstimatorConfig,
+    EstimatorKind,
+    FaultKind,
+    FaultSpec,
+    GradientConfig,
+    PlantConfig,
+    RlsConfig,
+    Scenario,
 )
+from drivectl.config.reference import reference_profile
+from drivectl.config.schema import Node
+from drivectl.config.service import SERVICE_KEYS, parse_service
+from drivectl.core.zoh import DiscretePlant, ParameterBox, PhysicalRanges, discretize
 from drivectl.errors import ConfigError
 from drivectl.plant import MotorSegment
-
-ESTIMATOR_KINDS = ("normalized_gradient", "rls")
-# rls's blocks hold at most this many samples: the mean of more is so much less noisy that
-# one block's misfit after an abrupt change reads as overwhelming evidence and the
-# full-spread twin overfits it (measured: joint-1ms at 1 ms, 10 samples 5.9x the oracle,
-# 6 samples 2.8x; README, "Fast sampling")
-MAX_BLOCK_SAMPLES = 6
-
-
-@dataclass(frozen=True, slots=True)
-class EstimatorConfig:
-    kind: str
-    gain: float  # normalized_gradient
-    normalization: float  # normalized_gradient
-    dead_zone: float
-    initial: DiscretePlant
-    bounds: ParameterBox
-    memory_s: float = 10.0  # rls: forgetting = 1 - period / memory
-    period_s: float = 0.01  # rls: regress on means of blocks this long (at most 6 samples)
-    # the continuous motor's ranges the bounds came from (None: bounds given as a, b, d)
-    physical: PhysicalRanges | None = None
-
-    def block_samples(self, sample_time_s: float) -> int:
-        """Samples per block of the rls regression: the fewest that last ``period_s``, at most
-        ``MAX_BLOCK_SAMPLES`` (1: the regression of every sample, at sample times of
-        ``period_s`` and longer)."""
-        return max(1, min(MAX_BLOCK_SAMPLES, math.ceil(self.period_s / sample_time_s - 1e-9)))
-
-
-@dataclass(frozen=True, slots=True)
-class ControlConfig:
-    torque_limit: float
-    input_delay_samples: int
-    torque_rate_limit_per_s: float | None
-
-
-@dataclass(frozen=True, slots=True)
-class DriveConfig:
-    source: str
-    sample_time_s: float
-    reference_time_constant_s: float
-    estimator: EstimatorConfig
-    control: ControlConfig
-    service: ServiceConfig = field(default_factory=ServiceConfig)
-
-
-def bounds_note(drive: DriveConfig) -> str | None:
-    """For a config with (a, b, d) bounds: for which sample time they hold and the motor they
-    describe there (one line, said once at start); None with physical_bounds."""
-    if drive.estimator.physical is not None:
-        return None
-    ts = drive.sample_time_s
-    return (
-        f"note: {drive.source}: estimator.bounds are (a, b, d) for sample_time {ts:g} s only, "
-        f"a motor with {implied_motor(drive.estimator.bounds, ts)}; at another sample_time "
-        "the same numbers describe another motor (physical_bounds follow it)"
-    )
-
-
-def at_sample_time(drive: DriveConfig, sample_time_s: float) -> DriveConfig:
-    """The same controller at another sample time: the box from the motor's ranges at that
-    sample time, the initial estimate the same motor's (a config with ``physical_bounds``;
-    (a, b, d) bounds hold for one sample time only)."""
-    est = drive.estimator
-    if est.physical is None:
-        raise ConfigError(
-            drive.source,
-            "estimator.physical_bounds",
-            f"physical_bounds, to run at sample_time {sample_time_s!r}",
-            "bounds as (a, b, d), which hold for one sample time only",
-        )
-    box = est.physical.box(sample_time_s)
-    initial = box.project(*resample(est.initial, drive.sample_time_s, sample_time_s))
-    estimator = replace(est, bounds=box, initial=initial)
-    return replace(drive, sample_time_s=sample_time_s, estimator=estimator)
-
-
-@dataclass(frozen=True, slots=True)
-class PlantConfig:
-    segments: tuple[MotorSegment, ...]
-    measurement_noise_std: float
-    process_noise_std: float
-    encoder_quantum: float
-    input_delay_samples: int
-
-
-FAULT_KINDS = (
-    "drop_frames",
-    "stop_publishing",
-    "stuck_value",
-    "noise_burst",
-    "corrupt_crc",
-    "replay_counter",
-    "nan_payload",
-    "velocity_spike",
-    "load_step",
-    "bus_silence",
-    "drive_fault",
-    "stop_heartbeat",  # a drive with a heartbeat of its own (odrive) stops sending it
-)
-
-
-@dataclass(frozen=True, slots=True)
-class FaultSpec:
-    """One injected fault: ``kind`` from ``start_s`` for ``duration_s`` (0: one sample)."""
-
-    kind: str
-    start_s: float
-    duration_s: float
-    probability: float = 1.0  # drop_frames: the share dropped (1: a burst)
-    magnitude: float = 0.0  # noise_burst: std (rad/s); velocity_spike: rad/s; load_step: N*m
-
-    def active(self, t_s: float, sample_time_s: float) -> bool:
-        end = self.start_s + max(self.duration_s, sample_time_s)
-        return self.start_s - 1e-9 <= t_s < end - 1e-9
-
-
-@dataclass(frozen=True, slots=True)
-class Scenario:
-    source: str
-    name: str
-    duration_s: float
-    sample_time_s: float
-    seed: int
-    plant: PlantConfig
-    reference: ReferenceProfile
-    settle_time_s: float
-    faults: tuple[FaultSpec, ...] = ()
-    # the estimate the controller starts from in this scenario (the sim's; None: the drive
-    # config's estimator.initial): a badly wrong start is a scenario of its own
-    initial_estimate: DiscretePlant | None = None
-
-    @property
-    def samples(self) -> int:
-        return round(self.duration_s / self.sample_time_s)
 
 
 def read_yaml(path: str | Path) -> Node:
@@ -219,24 +86,26 @@ def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
             "physical_bounds",
         ),
     )
-    kind = node["kind"].choice(ESTIMATOR_KINDS)
-    if kind == "normalized_gradient":
+    kind = EstimatorKind(node["kind"].choice(tuple(EstimatorKind)))
+    if kind is EstimatorKind.NORMALIZED_GRADIENT:
         for key in ("gain", "normalization"):
             if key not in node:
                 raise node.fail(f"{key} (kind normalized_gradient needs it)", f"no {key}")
+    # every key is checked, whatever the kind (a config may list both kinds' settings)
+    gain = node["gain"].number(gt=0.0, lt=2.0) if "gain" in node else None
+    normalization = node["normalization"].number(gt=0.0) if "normalization" in node else None
+    memory_s = node["memory"].number(gt=sample_time_s) if "memory" in node else None
+    period_s = node["period"].number(gt=0.0) if "period" in node else None
     box, physical = _bounds(node, sample_time_s)
     initial = _initial(node, box, physical, sample_time_s)
-    return EstimatorConfig(
-        kind=kind,
-        gain=node["gain"].number(gt=0.0, lt=2.0) if "gain" in node else 0.55,
-        normalization=node["normalization"].number(gt=0.0) if "normalization" in node else 1.0,
-        dead_zone=node["dead_zone"].number(ge=0.0),
-        initial=initial,
-        bounds=box,
-        memory_s=node["memory"].number(gt=sample_time_s) if "memory" in node else 10.0,
-        period_s=node["period"].number(gt=0.0) if "period" in node else 0.01,
-        physical=physical,
-    )
+    dead_zone = node["dead_zone"].number(ge=0.0)
+    if kind is EstimatorKind.NORMALIZED_GRADIENT:
+        given = {"gain": gain, "normalization": normalization}
+        ng = {k: v for k, v in given.items() if v is not None}  # the rest: the defaults
+        return GradientConfig(dead_zone, initial, box, physical, **ng)
+    given = {"memory_s": memory_s, "period_s": period_s}
+    rls = {k: v for k, v in given.items() if v is not None}
+    return RlsConfig(dead_zone, initial, box, physical, **rls)
 
 
 PHYSICAL_KEYS = ("inertia", "viscous_friction", "torque_constant", "load_torque")
@@ -373,7 +242,7 @@ def _faults(node: Node) -> tuple[FaultSpec, ...]:
         item.keys(required=("kind", "start"), optional=("duration", "probability", "magnitude"))
         out.append(
             FaultSpec(
-                kind=item["kind"].choice(FAULT_KINDS),
+                kind=FaultKind(item["kind"].choice(tuple(FaultKind))),
                 start_s=item["start"].number(ge=0.0),
                 duration_s=item["duration"].number(ge=0.0) if "duration" in item else 0.0,
                 probability=(

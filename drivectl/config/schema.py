@@ -152,6 +152,8 @@ class Node:
         return self.value
 
     def choice(self, options: Sequence[str]) -> str:
+        """One of ``options`` (plain strings or a StrEnum's members), as a plain string."""
+        options = [str(o) for o in options]
         expected = "one of " + ", ".join(options)
         if not isinstance(self.value, str):
             raise self.fail(expected)

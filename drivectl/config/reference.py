@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from drivectl.config_schema import Node
+from drivectl.config.schema import Node
 from drivectl.core.reference import Constant, Ramp, ReferenceProfile, Segment, Sine, Sines
 from drivectl.errors import ConfigError
 

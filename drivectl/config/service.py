@@ -6,11 +6,12 @@ Parsed from the validated YAML tree that ``drivectl.config`` read; no YAML here.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from drivectl.config_reference import reference_profile
-from drivectl.config_schema import Node
+from drivectl.config.reference import reference_profile
+from drivectl.config.schema import Node
 from drivectl.core.reference import ReferenceProfile
 from drivectl.errors import ConfigError
 from drivectl.protocols.base import WireSettings
@@ -18,8 +19,33 @@ from drivectl.protocols.drivectl import DrivectlWire
 from drivectl.protocols.registry import PROTOCOLS, protocol_module
 
 WIRE_PROFILES = tuple(PROTOCOLS)
-REFERENCE_SOURCES = ("profile", "can")
-ENABLE_POLICIES = ("on_start", "on_setpoint")
+
+
+class ReferenceSourceKind(StrEnum):
+    PROFILE = "profile"  # a known profile in time since the loop started
+    CAN = "can"  # Setpoint frames from a host
+
+
+class EnablePolicy(StrEnum):
+    ON_START = "on_start"
+    ON_SETPOINT = "on_setpoint"  # a Setpoint frame's enable request
+
+
+class StopMode(StrEnum):
+    RAMP = "ramp"  # SS1-like: the speed ramped down through the fallback, then torque off
+    TORQUE_OFF = "torque_off"  # STO-like: zero torque at once
+
+
+class StartMode(StrEnum):
+    ADAPTIVE = "adaptive"
+    FALLBACK = "fallback"  # the PI on estimator.initial until it proves good (commissioning)
+
+
+class DelayMismatch(StrEnum):
+    FALLBACK = "fallback"  # hold FALLBACK until the config is put right
+    WARN = "warn"  # log only
+
+
 CAN_LOG_SUFFIXES = (".log", ".asc", ".blf")
 SERVICE_KEYS = (
     "can",
@@ -45,7 +71,7 @@ class HostConfig:
 
 @dataclass(frozen=True, slots=True)
 class ReferenceConfig:
-    source: str = "profile"
+    source: ReferenceSourceKind = ReferenceSourceKind.PROFILE
     profile: ReferenceProfile | None = None
     setpoint_timeout_s: float = 0.1  # a setpoint older than this is stale: hold it ...
     stale_hold_s: float = 0.5  # ... this long, then ramp to zero
@@ -60,7 +86,7 @@ class ServiceConfig:
     wire: WireSettings = field(default_factory=DrivectlWire)
     host: HostConfig = field(default_factory=HostConfig)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
-    enable: str = "on_start"
+    enable: EnablePolicy = EnablePolicy.ON_START
     status_rate_hz: float = 10.0
     telemetry: Path | None = None
     can_log: Path | None = None
@@ -114,7 +140,7 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
             required=("source",),
             optional=("profile", "setpoint_timeout", "stale_hold", "stale_ramp"),
         )
-        source = r["source"].choice(REFERENCE_SOURCES)
+        source = ReferenceSourceKind(r["source"].choice(tuple(ReferenceSourceKind)))
         profile = None
         if source == "profile":
             if "profile" not in r:
@@ -157,7 +183,11 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
         wire=wire,
         host=host,
         reference=reference,
-        enable=root["enable"].choice(ENABLE_POLICIES) if "enable" in root else defaults.enable,
+        enable=(
+            EnablePolicy(root["enable"].choice(tuple(EnablePolicy)))
+            if "enable" in root
+            else defaults.enable
+        ),
         status_rate_hz=(
             root["status_rate"].number(gt=0.0, le=1000.0)
             if "status_rate" in root
@@ -174,9 +204,6 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
     )
 
 
-STOP_MODES = ("ramp", "torque_off")
-START_MODES = ("adaptive", "fallback")
-DELAY_MISMATCH_MODES = ("fallback", "warn")
 SAFETY_KEYS = (
     "feedback_timeout",
     "invalid_frames",
@@ -218,7 +245,7 @@ class SafetyConfig:
     saturation_share: float = 0.5  # saturated for more than this share ...
     saturation_window_s: float = 1.0  # ... of this window: adaptation frozen
     excitation_window_s: float = 1.0
-    stop_mode: str = "ramp"
+    stop_mode: StopMode = StopMode.RAMP
     stop_decel_rad_s2: float = 20.0
     standstill_rad_s: float = 0.2
     stop_timeout_s: float = 5.0  # the ramp gives up and cuts torque after this
@@ -227,14 +254,14 @@ class SafetyConfig:
     fallback_time_constant_s: float | None = None  # None: 2 x the reference model's
     trust_time_s: float = 2.0  # residual under half the threshold this long: back to ADAPTIVE
     # fallback: start in FALLBACK, the estimator frozen at estimator.initial (commissioning)
-    start_mode: str = "adaptive"
+    start_mode: StartMode = StartMode.ADAPTIVE
     # in FALLBACK a copy of the estimator learns from the fallback's data; once its
     # predictions are good for trust_time, ADAPTIVE resumes with its estimates
     fallback_learning: bool = True
     # the drive announces another input delay than control.input_delay_samples: the model
     # is wrong (rls fits a delay-blind regression fast, and the loop cycles in and out of
     # FALLBACK); fallback: hold FALLBACK until the config is put right; warn: log only
-    delay_mismatch: str = "fallback"
+    delay_mismatch: DelayMismatch = DelayMismatch.FALLBACK
 
 
 def parse_safety(root: Node) -> SafetyConfig:
@@ -265,7 +292,9 @@ def parse_safety(root: Node) -> SafetyConfig:
         saturation_share=num("saturation_share", d.saturation_share, gt=0.0, le=1.0),  # type: ignore[arg-type]
         saturation_window_s=num("saturation_window", d.saturation_window_s, gt=0.0),  # type: ignore[arg-type]
         excitation_window_s=num("excitation_window", d.excitation_window_s, gt=0.0),  # type: ignore[arg-type]
-        stop_mode=n["stop_mode"].choice(STOP_MODES) if "stop_mode" in n else d.stop_mode,
+        stop_mode=(
+            StopMode(n["stop_mode"].choice(tuple(StopMode))) if "stop_mode" in n else d.stop_mode
+        ),
         stop_decel_rad_s2=num("stop_decel", d.stop_decel_rad_s2, gt=0.0),  # type: ignore[arg-type]
         standstill_rad_s=num("standstill_speed", d.standstill_rad_s, gt=0.0),  # type: ignore[arg-type]
         stop_timeout_s=num("stop_timeout", d.stop_timeout_s, gt=0.0),  # type: ignore[arg-type]
@@ -273,12 +302,16 @@ def parse_safety(root: Node) -> SafetyConfig:
         fallback_ki=ki,
         fallback_time_constant_s=num("fallback_time_constant", d.fallback_time_constant_s, gt=0.0),
         trust_time_s=num("trust_time", d.trust_time_s, gt=0.0),  # type: ignore[arg-type]
-        start_mode=n["start_mode"].choice(START_MODES) if "start_mode" in n else d.start_mode,
+        start_mode=(
+            StartMode(n["start_mode"].choice(tuple(StartMode)))
+            if "start_mode" in n
+            else d.start_mode
+        ),
         fallback_learning=(
             n["fallback_learning"].boolean() if "fallback_learning" in n else d.fallback_learning
         ),
         delay_mismatch=(
-            n["delay_mismatch"].choice(DELAY_MISMATCH_MODES)
+            DelayMismatch(n["delay_mismatch"].choice(tuple(DelayMismatch)))
             if "delay_mismatch" in n
             else d.delay_mismatch
         ),
