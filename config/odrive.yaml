@@ -43,6 +43,7 @@ wire:
   heartbeat_timeout: 0.3       # s without a heartbeat: SAFE_STOP (default 3 periods)
   state_timeout: 1.0           # s for a heartbeat to confirm a Set_Axis_State request
   estop_on_fault: false        # true: FAULT sends Estop (the ODrive latches ESTOP_REQUESTED)
+  readings_period: 0.5         # s between RTR reads of bus voltage/current and torques (0: none)
 host:                          # drivectl's own Setpoint and ControllerStatus messages
   node_id: 1                   # drivectl's ids: ControllerStatus 0x280 + node, Setpoint 0x300 + node
                                # (drivectl refuses a node whose ids the ODrive's node uses)

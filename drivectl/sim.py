@@ -78,6 +78,7 @@ def simulate(
     estimator: Estimator | None = None,
     keep: str = "all",
     csv_path: Path | None = None,
+    latency_s: float = 0.0,
 ) -> SimResult:
     """``estimator``: instead of the drive config's (the oracle of tools/compare_estimators.py).
     ``keep="plot"``: ``columns`` holds a bounded copy for the plots (the summary is over every
@@ -111,11 +112,13 @@ def simulate(
                     ctl_bus.send(can_id, data)
             for can_id, data in controller.tick(t).frames:
                 ctl_bus.send(can_id, data)
+            for request in controller.requests(t):
+                ctl_bus.send_remote(*request)
             # the supervisor's state after sample k, frame or not (a feedback timeout
             # changes it in tick(), between frames)
             state, fault_code = safety.supervisor.state, safety.fault_code
             while (frame := emu_bus.recv(0.0)) is not None:
-                emulator.on_frame(frame.can_id, frame.data, t)
+                emulator.on_frame(frame.can_id, frame.data, t + latency_s, frame.is_remote)
             truth = emulator.advance() if k < n_samples else emulator.now()
             r = reference.at(k, t)[0]
             record.add(k, _row(t, r, truth, sample, state, fault_code))

@@ -249,6 +249,25 @@ class Transport:
             self.sent += 1
             return True
 
+    def send_remote(self, can_id: int, dlc: int, deadline_s: float | None = None) -> bool:
+        """Send one standard RTR frame (a request for ``dlc`` bytes); like ``send``."""
+        msg = can.Message(
+            arbitration_id=can_id, is_remote_frame=True, dlc=dlc, is_extended_id=False
+        )
+        while True:
+            try:
+                self._bus.send(msg)
+            except can.CanError as exc:
+                self.last_send_error = str(exc)
+                if deadline_s is not None and time.monotonic() + SEND_RETRY_PAUSE_S < deadline_s:
+                    self.send_retries += 1
+                    time.sleep(SEND_RETRY_PAUSE_S)
+                    continue
+                self.send_failures += 1
+                return False
+            self.sent += 1
+            return True
+
     def close(self) -> None:
         self._bus.shutdown()
 

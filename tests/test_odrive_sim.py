@@ -133,3 +133,38 @@ def test_estop_on_fault_sends_the_drives_estop() -> None:
     assert ctl.safety.state is State.FAULT  # overspeed
     assert 0x002 in sent  # Estop (node 0)
     assert emu.axis_error & 0x2000000  # ESTOP_REQUESTED, latched in the drive
+
+
+def test_the_daemon_reads_bus_voltage_and_torque_by_rtr() -> None:
+    from drivectl.build import make_emulator, make_link
+    from drivectl.service.controller import Controller
+    from drivectl.service.reference_source import ProfileReference
+
+    drive = odrive()
+    protocol, host = make_link(drive)
+    ctl = Controller(drive, protocol, host, ProfileReference(LESSON.reference, TS, 0))
+    emu = make_emulator(LESSON, drive)
+    for k in range(200):  # 4 s: the reference steps to 6 rad/s at 2 s
+        t = k * TS
+        for can_id, data in emu.publish():
+            for out in ctl.on_frame(can_id, data, t).frames:
+                emu.on_frame(*out, t)
+        for request in ctl.requests(t):
+            emu.on_frame(request.can_id, b"", t, remote=True)
+        emu.advance()
+    assert ctl.readings["bus_voltage_v"] == pytest.approx(24.0)
+    assert ctl.readings["torque_estimate_nm"] == pytest.approx(emu.applied_now(), abs=0.5)
+    assert set(ctl.readings) == {
+        "bus_voltage_v",
+        "bus_current_a",
+        "torque_target_nm",
+        "torque_estimate_nm",
+    }
+
+
+def test_a_command_applied_on_receipt_suffers_from_the_daemons_latency() -> None:
+    scenario = dataclasses.replace(LESSON, duration_s=12.0, settle_time_s=3.0)
+    at_once, late = (
+        rms(simulate(scenario, odrive(), latency_s=latency)) for latency in (0.0, 0.008)
+    )
+    assert late > 10 * at_once  # 8 ms of a 20 ms period: README, "Using an ODrive"

@@ -15,7 +15,6 @@ from drivectl.config.schema import Node
 from drivectl.core.reference import ReferenceProfile
 from drivectl.errors import ConfigError
 from drivectl.protocols.base import WireSettings
-from drivectl.protocols.drivectl import DrivectlWire
 from drivectl.protocols.registry import PROTOCOLS, protocol_module
 
 WIRE_PROFILES = tuple(PROTOCOLS)
@@ -83,7 +82,7 @@ class ServiceConfig:
     can: dict[str, Any] = field(
         default_factory=lambda: {"interface": "socketcan", "channel": "can0"}
     )
-    wire: WireSettings = field(default_factory=DrivectlWire)
+    wire: WireSettings = field(default_factory=lambda: _default_wire())
     host: HostConfig = field(default_factory=HostConfig)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     enable: EnablePolicy = EnablePolicy.ON_START
@@ -92,6 +91,14 @@ class ServiceConfig:
     can_log: Path | None = None
     log_interval_s: float = 5.0
     safety: SafetyConfig = field(default_factory=lambda: SafetyConfig())
+
+
+def _default_wire() -> WireSettings:
+    """drivectl's own protocol with its defaults (imported here: the protocol modules read
+    their ``wire:`` keys with this package's schema)."""
+    from drivectl.protocols.drivectl import DrivectlWire
+
+    return DrivectlWire()
 
 
 def parse_host(root: Node, base_dir: Path, wire: WireSettings) -> HostConfig:

@@ -18,7 +18,7 @@ from enum import IntEnum, StrEnum
 from pathlib import Path
 from typing import NamedTuple, Protocol
 
-Frame = tuple[int, bytes]
+Frame = tuple[int, bytes]  # a data frame: CAN id, payload
 
 
 class Severity(IntEnum):
@@ -74,7 +74,22 @@ class Note(NamedTuple):
     text: str
 
 
-Event = Feedback | DriveState | Rejected | DriveTiming | Note
+class Reading(NamedTuple):
+    """A value the drive reported for telemetry, not for the loop (bus voltage, its own
+    torque estimate, ...): name with its unit, value."""
+
+    name: str
+    value: float
+
+
+class RemoteRequest(NamedTuple):
+    """An RTR frame to send (a request for one of the drive's messages)."""
+
+    can_id: int
+    dlc: int
+
+
+Event = Feedback | DriveState | Rejected | DriveTiming | Note | Reading
 NO_EVENTS: tuple[Event, ...] = ()
 NO_FRAMES: tuple[Frame, ...] = ()
 
@@ -138,6 +153,10 @@ class DriveProtocol(Protocol):
     def poll(self, now_s: float) -> tuple[tuple[Frame, ...], tuple[Event, ...]]:
         """Frames due on the protocol's own clock and the events of its timeouts (a lost
         heartbeat, an unconfirmed state request); called on every loop iteration."""
+        ...
+
+    def requests(self, now_s: float) -> tuple[RemoteRequest, ...]:
+        """RTR requests due now (low-rate reads for telemetry); () for most protocols."""
         ...
 
     def rejected(self) -> Counter[str]:

@@ -29,6 +29,7 @@ from drivectl.protocols.base import (
     Feedback,
     Frame,
     Rejected,
+    RemoteRequest,
 )
 
 _NOTHING_DUE: tuple[tuple[Frame, ...], tuple[Event, ...]] = ((), NO_EVENTS)
@@ -169,6 +170,9 @@ class DrivectlProtocol:
 
     def poll(self, now_s: float) -> tuple[tuple[Frame, ...], tuple[Event, ...]]:
         return _NOTHING_DUE  # no heartbeat: a silent drive is the feedback timeout
+
+    def requests(self, now_s: float) -> tuple[RemoteRequest, ...]:
+        return ()  # the feedback frame carries all there is
 
     def rejected(self) -> Counter[str]:
         out: Counter[str] = Counter()

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,7 +37,9 @@ from drivectl.protocols.base import (
     Feedback,
     Frame,
     Note,
+    Reading,
     Rejected,
+    RemoteRequest,
     Severity,
 )
 
@@ -121,6 +124,17 @@ AXIS_ERRORS = {
 PART_FLAGS = ("Motor_Error_Flag", "Encoder_Error_Flag", "Controller_Error_Flag")
 
 
+# the signals read for telemetry, by the name (with its unit) a Reading carries
+READING_NAMES = {
+    "Bus_Voltage": "bus_voltage_v",
+    "Bus_Current": "bus_current_a",
+    "Torque_Target": "torque_target_nm",
+    "Torque_Estimate": "torque_estimate_nm",
+    "Iq_Setpoint": "iq_setpoint_a",
+    "Iq_Measured": "iq_measured_a",
+}
+
+
 def axis_state_name(state: int) -> str:
     return AXIS_STATES.get(state, f"state {state}")
 
@@ -146,6 +160,7 @@ class OdriveWire:
     dbc: Path = Path("odrive-cansimple-0.6.dbc")
     heartbeat_period_s: float = 0.1  # the drive's heartbeat message rate
     heartbeat_timeout_s: float | None = None  # None: 3 heartbeat periods
+    readings_period_s: float = 0.5  # RTR reads of bus voltage and current, torques (0: none)
     state_timeout_s: float = 1.0  # a state request's confirmation by the heartbeat
     estop_on_fault: bool = False  # FAULT sends Estop (the drive latches ESTOP_REQUESTED)
     profile: str = "odrive"
@@ -166,6 +181,7 @@ WIRE_KEYS = (
     "heartbeat_timeout",
     "state_timeout",
     "estop_on_fault",
+    "readings_period",
 )
 
 
@@ -198,6 +214,11 @@ def parse_wire(node: Node, base_dir: Path) -> OdriveWire:
         ),
         estop_on_fault=(
             node["estop_on_fault"].boolean() if "estop_on_fault" in node else d.estop_on_fault
+        ),
+        readings_period_s=(
+            node["readings_period"].number(ge=0.0)
+            if "readings_period" in node
+            else d.readings_period_s
         ),
     )
 
@@ -257,12 +278,26 @@ class Odrive:
         self._state = DriveState(DriveStatus.STARTING, 0, "no heartbeat yet")
         self._last_sample_s: float | None = None
         self._idle_late_noted = False
+        # the drive's messages read by RTR for telemetry (0.6: Get_Torques; 0.5: Get_Iq)
+        read = ["Get_Bus_Voltage_Current", "Get_Torques" if "Get_Torques" in layouts else "Get_Iq"]
+        self._readings = {
+            self.node_id << 5 | (layouts[n].frame_id & 0x1F): (
+                n,
+                layouts[n].reader([sig.name for sig in layouts[n].signals], tuple),
+                tuple(READING_NAMES[sig.name] for sig in layouts[n].signals),
+            )
+            for n in read
+        }
+        self._requests = tuple(
+            RemoteRequest(i, layouts[n].length) for i, (n, _, _) in self._readings.items()
+        )
+        self._next_read_s = 0.0
 
     # -- the seam
 
     @property
     def receive_ids(self) -> tuple[int, ...]:
-        return (self._encoder_id, self._heartbeat_id)
+        return (self._encoder_id, self._heartbeat_id, *self._readings)
 
     @property
     def send_ids(self) -> tuple[int, ...]:
@@ -283,7 +318,17 @@ class Odrive:
             return self._on_encoder(data, now_s)
         if can_id == self._heartbeat_id:
             return self._on_heartbeat(data, now_s)
+        reading = self._readings.get(can_id)
+        if reading is not None:
+            return self._on_reading(reading, data)
         return NO_EVENTS
+
+    def requests(self, now_s: float) -> tuple[RemoteRequest, ...]:
+        period = self.wire.readings_period_s
+        if period <= 0.0 or now_s < self._next_read_s:
+            return ()
+        self._next_read_s = now_s + period
+        return self._requests
 
     def torque(self, torque_nm: float) -> Frame:
         raw = self._write_torque(torque_nm)
@@ -386,6 +431,19 @@ class Odrive:
             return NO_EVENTS
         self._state = state
         return (state,)
+
+    def _on_reading(
+        self,
+        reading: tuple[str, Callable[[int], tuple[float, ...] | str], tuple[str, ...]],
+        data: bytes,
+    ) -> tuple[Event, ...]:
+        name, read, names = reading
+        if not data:
+            return NO_EVENTS  # an RTR request of another host on the bus
+        values = read(int.from_bytes(data, "little"))
+        if isinstance(values, str):
+            return self._reject(name, values)
+        return tuple(Reading(n, float(v)) for n, v in zip(names, values, strict=True))
 
     # -- the drive's state from what we asked and what it said
 

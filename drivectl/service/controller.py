@@ -38,7 +38,9 @@ from drivectl.protocols.base import (
     Feedback,
     Frame,
     Note,
+    Reading,
     Rejected,
+    RemoteRequest,
     Severity,
 )
 from drivectl.service.host import HostLink
@@ -94,6 +96,7 @@ class Controller:
         "k",
         "loop",
         "protocol",
+        "readings",
         "reference",
         "safety",
         "ts",
@@ -123,6 +126,7 @@ class Controller:
         self._ahead = drive.control.input_delay_samples
         self.k = 0
         self._notes: list[Note] = []
+        self.readings: dict[str, float] = {}  # the drive's latest telemetry values, by name
         self._estop_on_fault = drive.service.wire.estop_on_fault
         self._period = FramePeriod()
         self._period_off = False
@@ -166,7 +170,9 @@ class Controller:
         return self._finish(out, sample, now_s)
 
     def _on_event(self, event: Event, now_s: float) -> None:
-        if isinstance(event, DriveState):
+        if isinstance(event, Reading):
+            self.readings[event.name] = event.value
+        elif isinstance(event, DriveState):
             self._notes.append(_drive_note(self.protocol, event))
             self.safety.on_drive_state(event)
         elif isinstance(event, Rejected):
@@ -299,6 +305,10 @@ class Controller:
         if not frames and not self.safety.reports and not self._notes:
             return _IDLE
         return self._finish(list(frames), None, now_s)
+
+    def requests(self, now_s: float) -> tuple[RemoteRequest, ...]:
+        """The protocol's RTR requests due now (low-rate reads for telemetry: ``readings``)."""
+        return self.protocol.requests(now_s)
 
     def on_bus_state(self, ok: bool, now_s: float) -> Handled:
         self.safety.on_bus(ok)

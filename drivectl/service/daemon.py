@@ -140,6 +140,8 @@ class Daemon:
                 now = monotonic()
                 # the protocol's clock (heartbeats, bring-up) and the feedback timeout
                 self._apply(controller.tick(now - start), now + ts, can_log)
+                for request in controller.requests(now - start):  # telemetry reads (RTR)
+                    stats.frames_sent += transport.send_remote(*request, now + ts)
                 if transport.state != bus_state:
                     bus_state = transport.state
                     log.warning("bus state: %s", bus_state)
@@ -218,9 +220,11 @@ class Daemon:
             f"{state}, {n / self.drive.service.log_interval_s:.1f} samples/s, "
             f"bus {self.transport.state}"
         )
+        readings = self.controller.readings
+        drive = "".join(f", {k} {v:.4g}" for k, v in readings.items())
         log.info(
             "status: %s, %d samples (%.1f/s), latency p50 %.0f us p99 %.0f us max %.0f us, "
-            "a %.5f b %.5f d %.5f, rejected frames %d, send failures %d, bus %s",
+            "a %.5f b %.5f d %.5f, rejected frames %d, send failures %d, bus %s%s",
             "running" if self.controller.running else "waiting",
             self.stats.samples,
             n / self.drive.service.log_interval_s,
@@ -233,6 +237,7 @@ class Daemon:
             rejected,
             self.transport.send_failures,
             self.transport.state,
+            drive,
         )
 
     def _shutdown(self, ts: float, can_log: CanLog | None, start: float) -> None:

@@ -112,17 +112,19 @@ def test_an_odrive_tracks_and_sigterm_leaves_it_idle_with_zero_torque(
     stop = ours[-4].timestamp_s
     after = [m for t, m in decoded(frames, "Heartbeat") if t > stop + 0.2]
     assert after and all(m["Axis_State"] == 1 for m in after)
-    # it tracked: near the sim's figure for the same settings.  The ODrive applies a
-    # torque when it arrives (on_receipt): the daemon's latency, a few ms of the 20 ms in
-    # the TCG VM (0 in the sim), is a fraction of a sample of input delay the model does
-    # not have, hence the margin (measured here: 0.025 rad/s against the sim's 0.004)
+    # it tracked.  The ODrive applies a torque when it arrives (on_receipt): the daemon's
+    # latency is the part of the period the new torque does not act over, a delay the
+    # model does not have.  In the TCG VM that is 3 to 17 ms of the 20 ms (0 in the sim),
+    # and the sim with such a latency added tracks at 0.019 rad/s (4 ms) to 0.10 (8 ms)
+    # against 0.003 without (README, "Using an ODrive"): the bound is the one a user would
+    # call tracking, 2 % of the 10 rad/s step, not the sim's figure
     rms = tracking_rms(truth, telemetry, 3.0)
     scenario = dataclasses.replace(
         load_scenario(ROOT / SCENARIO), duration_s=duration, settle_time_s=3.0
     )
     sim = simulate(scenario, load_drive_config(config)).summary["rms_tracking_error"]
     print(f"odrive on vcan0: tracking {rms:.5f} rad/s RMS from 3 s, the sim's {sim:.5f}")
-    assert rms <= 1.25 * sim + 0.04, (rms, sim)
+    assert rms <= 0.2, (rms, sim)
 
 
 def test_sigkill_of_the_daemon_lets_the_odrive_watchdog_disarm_it(

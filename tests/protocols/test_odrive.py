@@ -35,7 +35,8 @@ ENCODER_POS_1_5_VEL_MINUS_2 = bytes.fromhex("0000c03f000000c0")
 
 def test_node_ids_are_node_shifted_by_five_or_the_command() -> None:
     p = drive(node=3)
-    assert p.receive_ids == (0x69, 0x61)  # Get_Encoder_Estimates, Heartbeat
+    # Get_Encoder_Estimates, Heartbeat; the telemetry reads' answers
+    assert p.receive_ids == (0x69, 0x61, 0x77, 0x7C)
     assert p.send_ids == (0x6E, 0x67, 0x6B, 0x78, 0x62)
     assert drive(node=63).ids["Clear_Errors"] == 0x7F8
 
@@ -235,3 +236,17 @@ def test_a_lost_heartbeat_is_a_fault_until_heartbeats_return() -> None:
     assert p.poll(0.5) == ((), ())  # said once
     (state,) = p.on_frame(0x61, heartbeat(), 0.6)
     assert state.status is DriveStatus.READY
+
+
+@pytest.mark.parametrize(("firmware", "torques"), [("0.6", 0x7C), ("0.5", 0x74)])
+def test_telemetry_reads_by_rtr_at_their_period(firmware: str, torques: int) -> None:
+    p = drive(firmware, readings_period_s=0.5)
+    # Get_Bus_Voltage_Current (0x17) and 0.6's Get_Torques (0x1C) or 0.5's Get_Iq (0x14)
+    assert [(r.can_id, r.dlc) for r in p.requests(0.0)] == [(0x77, 8), (torques, 8)]
+    assert p.requests(0.4) == ()
+    assert len(p.requests(0.5)) == 2
+    # 24.0 V is 0x41C00000, 1.5 A is 0x3FC00000 (float32, little-endian)
+    events = p.on_frame(0x77, bytes.fromhex("0000c0410000c03f"), 0.6)
+    assert [(e.name, e.value) for e in events] == [("bus_voltage_v", 24.0), ("bus_current_a", 1.5)]
+    assert p.on_frame(0x77, b"", 0.6) == ()  # another host's request, not an answer
+    assert drive(firmware, readings_period_s=0.0).requests(0.0) == ()
