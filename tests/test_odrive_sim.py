@@ -168,3 +168,36 @@ def test_a_command_applied_on_receipt_suffers_from_the_daemons_latency() -> None
         rms(simulate(scenario, odrive(), latency_s=latency)) for latency in (0.0, 0.008)
     )
     assert late > 10 * at_once  # 8 ms of a 20 ms period: README, "Using an ODrive"
+
+
+def test_reset_clears_the_drives_error_and_redoes_the_bring_up() -> None:
+    from drivectl.build import make_emulator, make_link
+    from drivectl.service.controller import Controller
+    from drivectl.service.reference_source import ProfileReference
+
+    drive = odrive()
+    scenario = dataclasses.replace(LESSON, faults=(FaultSpec("drive_fault", 3.0, 0.0),))
+    protocol, host = make_link(drive)
+    ctl = Controller(drive, protocol, host, ProfileReference(scenario.reference, TS, 0))
+    emu = make_emulator(scenario, drive)
+    sent: list[tuple[float, int]] = []
+
+    def step(k: int) -> None:
+        t = k * TS
+        for can_id, data in emu.publish():
+            for out in ctl.on_frame(can_id, data, t).frames:
+                sent.append((t, out[0]))
+                emu.on_frame(*out, t)
+        emu.advance()
+
+    for k in range(200):  # the axis error at 3 s: SAFE_STOP, the ODrive idle with it
+        step(k)
+    assert ctl.safety.state is State.SAFE_STOP and emu.axis_error == 0x20
+    ctl.reset(200 * TS)  # what drivectl reset's Setpoint frame does
+    assert ctl.safety.state is State.INIT
+    for k in range(200, 260):
+        step(k)
+    after = [i for t, i in sent if t >= 200 * TS]
+    assert after.index(0x18) < after.index(0x0B) < after.index(0x07)  # clear, mode, state
+    assert emu.axis_error == 0 and emu.axis_state == 8
+    assert ctl.safety.state is State.ADAPTIVE
