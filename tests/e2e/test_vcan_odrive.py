@@ -167,8 +167,11 @@ def test_an_axis_error_mid_run_stops_within_a_sample_with_its_name(
         daemon.send_signal(signal.SIGTERM)
         assert daemon.wait(30) == 0
     log = (tmp_path / "daemon.txt").read_text()
-    assert "ADAPTIVE -> SAFE_STOP on drive_fault" in log
-    assert "DRV_FAULT" in log  # decoded by name
+    supervisor = [line for line in log.splitlines() if "supervisor:" in line]
+    # from ADAPTIVE or FALLBACK: the VM's latency can put this loop in FALLBACK at times
+    stops = [line for line in supervisor if "-> SAFE_STOP on drive_fault" in line]
+    assert len(stops) == 1, "\n".join(supervisor)
+    assert "DRV_FAULT" in stops[0], stops[0]  # the drive's error, decoded by name
     frames = list(read_can_log(tmp_path / "candump.log"))
     reported = next(t for t, m in decoded(frames, "Heartbeat") if m["Axis_Error"] & 0x20)
     idle = next(
