@@ -212,6 +212,37 @@ def cmd_reset(args: argparse.Namespace) -> int:
     return 0
 
 
+DEFAULT_BITRATE_BPS = 500_000  # when can.bitrate is not set (socketcan takes it from ip link)
+MAX_BUS_LOAD = 0.8
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """Validate a drive config without opening the bus: its files, ids and bus load."""
+    from drivectl.build import make_link
+    from drivectl.bus_budget import PeriodicFrame, bus_load, describe
+    from drivectl.config import load_drive_config
+
+    drive = load_drive_config(args.config)
+    protocol, host = make_link(drive)  # reads the DBCs, checks the ids
+    svc = drive.service
+    status = PeriodicFrame(f"ControllerStatus 0x{host.status_id:03X}", 8, svc.status_rate_hz)
+    bitrate = svc.can.get("bitrate")
+    load = bus_load((*protocol.periodic(), status), float(bitrate or DEFAULT_BITRATE_BPS))
+    rate = f"{bitrate} bit/s" if bitrate else f"{DEFAULT_BITRATE_BPS} bit/s (can.bitrate not set)"
+    print(
+        f"{drive.source}: {protocol.name} node {protocol.node_id}, sample_time "
+        f"{drive.sample_time_s:g} s: bus load {describe(load)} at {rate}"
+    )
+    if load.share > MAX_BUS_LOAD:
+        print(
+            f"{drive.source}: can: expected a bus load of at most {MAX_BUS_LOAD:.0%}, "
+            f"got {describe(load)}",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
+    return 0
+
+
 def _wire_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--profile",
@@ -262,6 +293,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rst.add_argument("--enable", action="store_true", help="request enable in the same frames")
     rst.set_defaults(func=cmd_reset)
+
+    chk = sub.add_parser("check", help="validate a drive config (files, ids, bus load), no bus")
+    chk.add_argument("--config", default="config/drive.yaml", help="drive config")
+    chk.set_defaults(func=cmd_check)
 
     emu = sub.add_parser("emulate", help="play the drive and motor of a scenario on a CAN bus")
     emu.add_argument("scenario", help="scenario YAML file")

@@ -18,6 +18,8 @@ from enum import IntEnum, StrEnum
 from pathlib import Path
 from typing import NamedTuple, Protocol
 
+from drivectl.bus_budget import PeriodicFrame
+
 Frame = tuple[int, bytes]  # a data frame: CAN id, payload
 
 
@@ -161,4 +163,9 @@ class DriveProtocol(Protocol):
 
     def rejected(self) -> Counter[str]:
         """Rejected frames so far, keyed ``message.reason``."""
+        ...
+
+    def periodic(self) -> tuple[PeriodicFrame, ...]:
+        """Every frame this axis puts on the bus at a steady rate, both ways (the bus
+        budget: ``drivectl.bus_budget``)."""
         ...

@@ -16,6 +16,7 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
+from drivectl.bus_budget import PeriodicFrame
 from drivectl.codec import LATCH_MODES, DrivectlProfile
 from drivectl.codec.layout import MessageLayout
 from drivectl.config.schema import Node
@@ -90,14 +91,16 @@ def make(
     layouts: dict[str, MessageLayout], wire: DrivectlWire, sample_time_s: float
 ) -> DrivectlProtocol:
     """The registry's entry: drivectl's protocol on ``wire``'s node."""
-    return DrivectlProtocol(DrivectlProfile(layouts, wire.node_id, wire.max_counter_delta))
+    codec = DrivectlProfile(layouts, wire.node_id, wire.max_counter_delta)
+    return DrivectlProtocol(codec, sample_time_s)
 
 
 class DrivectlProtocol:
     name = "drivectl"
 
-    def __init__(self, codec: DrivectlProfile) -> None:
+    def __init__(self, codec: DrivectlProfile, sample_time_s: float = 0.02) -> None:
         self.codec = codec
+        self._ts = sample_time_s
         self.node_id = codec.node_id
         self.feedback_id = codec.feedback_id
         self.command_id = codec.command_id
@@ -173,6 +176,13 @@ class DrivectlProtocol:
 
     def requests(self, now_s: float) -> tuple[RemoteRequest, ...]:
         return ()  # the feedback frame carries all there is
+
+    def periodic(self) -> tuple[PeriodicFrame, ...]:
+        rate = 1.0 / self._ts
+        return (
+            PeriodicFrame(f"node {self.node_id}: DriveFeedback", 8, rate),
+            PeriodicFrame(f"node {self.node_id}: TorqueCommand", 8, rate),
+        )
 
     def rejected(self) -> Counter[str]:
         out: Counter[str] = Counter()

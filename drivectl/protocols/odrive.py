@@ -25,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from drivectl.bus_budget import PeriodicFrame
 from drivectl.codec.layout import MessageLayout
 from drivectl.config.schema import Node
 from drivectl.errors import FrameError
@@ -390,6 +391,23 @@ class Odrive:
                 )
             )
         return (), tuple(events)
+
+    def periodic(self) -> tuple[PeriodicFrame, ...]:
+        rate = 1.0 / self._ts
+        name = f"odrive {self.node_id}"
+        torque = self._layouts["Set_Input_Torque"].length
+        frames = [
+            PeriodicFrame(f"{name}: Get_Encoder_Estimates", 8, rate),
+            PeriodicFrame(f"{name}: Set_Input_Torque", torque, rate),
+            PeriodicFrame(f"{name}: Heartbeat", 8, 1.0 / self.wire.heartbeat_period_s),
+        ]
+        if self.wire.readings_period_s > 0.0:
+            reads = 1.0 / self.wire.readings_period_s
+            for request in self._requests:
+                message = self._readings[request.can_id][0]
+                frames.append(PeriodicFrame(f"{name}: {message} (RTR)", 0, reads))
+                frames.append(PeriodicFrame(f"{name}: {message}", request.dlc, reads))
+        return tuple(frames)
 
     def rejected(self) -> Counter[str]:
         return Counter(self._rejected)

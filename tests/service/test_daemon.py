@@ -159,8 +159,13 @@ def test_sigterm_sends_zero_torque_twice_flushes_and_exits_0(tmp_path: Path) -> 
     assert commands[-2:] == [(0.0, False), (0.0, False)]
     stops = [f.timestamp_s for f in frames if f.can_id == 0x201][-2:]
     assert stops[1] > stops[0]
-    # every feedback sample the loop ran on has its telemetry row (the first arrives disabled)
+    # every feedback sample the loop ran on has its telemetry row: every frame from the
+    # first that reports the drive enabled (the ones before, while the drive comes up, are
+    # not samples; how many depends on when the emulator's thread saw the enable)
     rows = list(csv.DictReader(telemetry.open()))
-    received = sum(1 for f in frames if f.can_id == 0x181)
-    assert len(rows) == received - 1
+    ctl = DrivectlProfile(LAYOUTS, 1)
+    feedback = [ctl.decode_feedback(f.can_id, f.data) for f in frames if f.can_id == 0x181]
+    enabled = [fb is not None and fb.enabled for fb in feedback]
+    assert True in enabled
+    assert len(rows) == len(feedback) - enabled.index(True)
     assert f"telemetry: {len(rows)} rows" in rest

@@ -1,0 +1,83 @@
+"""Bus load with worst-case stuffing, against figures worked by hand from the frame format."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from drivectl.bus_budget import PeriodicFrame, bus_load, describe, frame_bits
+
+
+def test_frame_bits_by_hand() -> None:
+    # 8 bytes, 11-bit id: 111 bits unstuffed (47 + 64); 34 + 64 = 98 stuffable bits give
+    # floor(97 / 4) = 24 stuff bits at worst: 135 (the figure drive-protocols.md quotes)
+    assert frame_bits(8) == 135
+    # no data (an RTR request): 47 + floor(33 / 4) = 55
+    assert frame_bits(0) == 55
+    # 4 bytes: 79 + floor(65 / 4) = 95
+    assert frame_bits(4) == 95
+    # 29-bit id, 8 bytes: 131 + floor(117 / 4) = 160
+    assert frame_bits(8, extended_id=True) == 160
+    with pytest.raises(ValueError, match=r"0\.\.8 bytes"):
+        frame_bits(9)
+
+
+def test_one_axis_at_1_khz_is_about_a_quarter_of_a_1_mbit_bus() -> None:
+    load = bus_load(
+        [PeriodicFrame("feedback", 8, 1000.0), PeriodicFrame("command", 8, 1000.0)], 1_000_000
+    )
+    assert load.share == pytest.approx(0.27)  # 2 x 135 bits per ms
+    assert load.bits_per_s == pytest.approx(270_000)
+
+
+def test_the_report_names_the_largest_contributors_first() -> None:
+    load = bus_load(
+        [
+            PeriodicFrame("status", 8, 10.0),
+            PeriodicFrame("feedback", 8, 50.0),
+            PeriodicFrame("heartbeat", 8, 1.0),
+        ],
+        500_000,
+    )
+    assert [name for name, _ in load.contributors] == ["feedback", "status", "heartbeat"]
+    assert describe(load, top=2) == "1.6 % of the bus; largest: feedback 1.4 %, status 0.3 %"
+
+
+def test_drivectl_check_reports_the_bus_load_of_a_config(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from pathlib import Path
+
+    from drivectl.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    assert main(["check", "--config", str(root / "config/drive.yaml")]) == 0
+    out = capsys.readouterr().out
+    # 50 Hz feedback and command, 10 Hz status: 110 frames of 135 bits at 500 kbit/s
+    assert "drivectl node 1, sample_time 0.02 s: bus load 3.0 % of the bus; largest: " in out
+    assert "(can.bitrate not set)" in out
+
+
+def test_drivectl_check_refuses_a_bus_that_would_be_too_full(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from pathlib import Path
+
+    from drivectl.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "config/odrive.yaml").read_text()
+    text = text.replace("sample_time: 0.01 ", "sample_time: 0.001 ")
+    text = text.replace("  channel: can0", "  channel: can0\n  bitrate: 250000")
+    text = text.replace("dbc: drivectl.dbc", f"dbc: {root / 'config/drivectl.dbc'}")
+    text = text.replace(
+        "  # dbc: odrive", f"  dbc: {root / 'config/odrive-cansimple-0.6.dbc'}\n  #"
+    )
+    path = tmp_path / "fast.yaml"
+    path.write_text(text)
+    assert main(["check", "--config", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    # 1 kHz encoder estimates (135 bits) and torque (95 bits) alone are 92 % of 250 kbit/s
+    assert len(err) == 1 and "can: expected a bus load of at most 80%, got 9" in err[0]
+    assert "largest: odrive 0: Get_Encoder_Estimates 54.0 %" in err[0]
