@@ -239,12 +239,8 @@ class Transport:
                 else:
                     bus.send(msg)
             except can.CanError as exc:
-                self.last_send_error = str(exc)
-                if deadline_s is not None and time.monotonic() + SEND_RETRY_PAUSE_S < deadline_s:
-                    self.send_retries += 1
-                    time.sleep(SEND_RETRY_PAUSE_S)
+                if self._retry(exc, deadline_s):
                     continue
-                self.send_failures += 1
                 return False
             self.sent += 1
             return True
@@ -258,15 +254,22 @@ class Transport:
             try:
                 self._bus.send(msg)
             except can.CanError as exc:
-                self.last_send_error = str(exc)
-                if deadline_s is not None and time.monotonic() + SEND_RETRY_PAUSE_S < deadline_s:
-                    self.send_retries += 1
-                    time.sleep(SEND_RETRY_PAUSE_S)
+                if self._retry(exc, deadline_s):
                     continue
-                self.send_failures += 1
                 return False
             self.sent += 1
             return True
+
+    def _retry(self, exc: can.CanError, deadline_s: float | None) -> bool:
+        """A send failed: pause and say True (try again) while the deadline allows, else
+        count the failure and say False."""
+        self.last_send_error = str(exc)
+        if deadline_s is not None and time.monotonic() + SEND_RETRY_PAUSE_S < deadline_s:
+            self.send_retries += 1
+            time.sleep(SEND_RETRY_PAUSE_S)
+            return True
+        self.send_failures += 1
+        return False
 
     def close(self) -> None:
         self._bus.shutdown()

@@ -37,12 +37,12 @@ from typing import Any
 from drivectl.codec.layout import MessageLayout
 from drivectl.config import Scenario
 from drivectl.emulator.motor import DEFAULT_WATCHDOG_SAMPLES, EmulatedMotor
-from drivectl.protocols.odrive import (
+from drivectl.protocols.odrive import OdriveWire
+from drivectl.protocols.odrive_tables import (
     CLOSED_LOOP_CONTROL,
     IDLE,
     PASSTHROUGH,
     TORQUE_CONTROL,
-    OdriveWire,
     message_ids,
 )
 

@@ -190,15 +190,20 @@ def test_sigkill_of_the_daemon_lets_the_drive_watchdog_zero_the_torque(
             time.sleep(4.0)  # the reference is at 6 rad/s: real torque flows
             daemon.send_signal(signal.SIGKILL)
             assert emulator.wait(120) == 0
+    assert_watchdog_zeroed_the_torque(truth, tmp_path / "emulator.txt")
+
+
+def assert_watchdog_zeroed_the_torque(truth: Path, emulator_log: Path) -> None:
+    """The drive's watchdog (3 periods) zeroed the torque within its timeout plus one
+    period of the last torque, and kept it off (from the emulator's ground truth)."""
     rows = list(csv.DictReader(truth.open()))
     torque = [abs(float(r["applied_torque"])) for r in rows]
     tripped = [r["watchdog_tripped"] == "1" for r in rows]
     first_trip = tripped.index(True)
     last_torque = max(k for k in range(first_trip) if torque[k] > 0.05)
-    # the watchdog (3 periods) zeroes the torque within its timeout plus one period
     assert first_trip - last_torque <= 4
     assert all(t == 0.0 for t in torque[first_trip:])
-    assert "watchdog tripped" in (tmp_path / "emulator.txt").read_text()
+    assert "watchdog tripped" in emulator_log.read_text()
 
 
 @contextmanager

@@ -16,7 +16,7 @@ from drivectl.sim import simulate
 from drivectl.transport import read_can_log
 
 from .conftest import ROOT, drivectl
-from .test_vcan import process, sniffing, wait_for
+from .test_vcan import assert_watchdog_zeroed_the_torque, process, sniffing, wait_for
 
 SCENARIO = "config/scenarios/lesson.yaml"
 NODE = 3
@@ -159,14 +159,7 @@ def test_sigkill_of_the_daemon_lets_the_odrive_watchdog_disarm_it(
             time.sleep(4.0)  # at 6 rad/s: torque flows
             daemon.send_signal(signal.SIGKILL)
             assert emulator.wait(120) == 0
-    rows = list(csv.DictReader(truth.open()))
-    torque = [abs(float(r["applied_torque"])) for r in rows]
-    tripped = [r["watchdog_tripped"] == "1" for r in rows]
-    first_trip = tripped.index(True)
-    last_torque = max(k for k in range(first_trip) if torque[k] > 0.05)
-    assert first_trip - last_torque <= 4  # the watchdog: 3 periods, plus one
-    assert all(t == 0.0 for t in torque[first_trip:])
-    assert "watchdog tripped" in (tmp_path / "emulator.txt").read_text()
+    assert_watchdog_zeroed_the_torque(truth, tmp_path / "emulator.txt")
 
 
 def test_an_axis_error_mid_run_stops_within_a_sample_with_its_name(

@@ -13,7 +13,8 @@ import pytest
 
 from drivectl.codec.layout import compile_database
 from drivectl.protocols.base import DriveState, DriveStatus, Feedback, Note, Rejected, Severity
-from drivectl.protocols.odrive import Odrive, OdriveWire, axis_error_names
+from drivectl.protocols.odrive import Odrive, OdriveWire
+from drivectl.protocols.odrive_tables import axis_error_names
 
 ROOT = Path(__file__).resolve().parents[2]
 DBC = {fw: (ROOT / f"config/odrive-cansimple-{fw}.dbc").read_text() for fw in ("0.6", "0.5")}
