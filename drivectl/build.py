@@ -7,9 +7,17 @@ import math
 from pathlib import Path
 from typing import Any
 
+from drivectl.bus_budget import Load, PeriodicFrame, bus_load, describe, frame_times_s
 from drivectl.codec import DrivectlProfile
 from drivectl.codec.layout import MessageLayout, compile_database
-from drivectl.config import DriveConfig, EstimatorConfig, GradientConfig, RlsConfig, Scenario
+from drivectl.config import (
+    DriveConfig,
+    EstimatorConfig,
+    GradientConfig,
+    MachineConfig,
+    RlsConfig,
+    Scenario,
+)
 from drivectl.core.blocks import BlockMeans, block_box, to_block
 from drivectl.core.estimators import Estimator, NormalizedGradient
 from drivectl.core.loop import AdaptiveLoop, LoopSettings
@@ -147,6 +155,91 @@ def make_link(drive: DriveConfig) -> tuple[DriveProtocol, HostLink]:
             f"{drive.service.host.node_id} (both use {ids})",
         )
     return protocol, host
+
+
+Link = tuple[DriveProtocol, HostLink]
+
+
+def make_links(machine: MachineConfig) -> tuple[Link, ...]:
+    """Every axis's protocol and host messages, checked that no two axes share a CAN id."""
+    links = tuple(make_link(drive) for drive in machine.axes)
+    owner: dict[int, tuple[int, str]] = {}
+    for index, (protocol, host) in enumerate(links):
+        drive = machine.axes[index]
+        uses = [(i, "wire", f"{protocol.name} node {protocol.node_id}") for i in _ids(protocol)]
+        uses += [(i, "host", f"host node {host.node_id}") for i in _ids(host)]
+        for can_id, key, what in uses:
+            if can_id in owner and owner[can_id][0] != index:
+                first, first_what = owner[can_id]
+                raise ConfigError(
+                    machine.source,
+                    f"axes[{index}].{key}.node_id",
+                    "CAN ids no other axis uses",
+                    f"0x{can_id:03X} used by axis {machine.axes[first].name} ({first_what}) "
+                    f"and axis {drive.name} ({what})",
+                )
+            owner.setdefault(can_id, (index, what))
+    return links
+
+
+def _ids(link: DriveProtocol | HostLink) -> tuple[int, ...]:
+    return tuple(sorted(set(link.receive_ids) | set(link.send_ids)))
+
+
+def expected_load(machine: MachineConfig, links: tuple[Link, ...]) -> Load:
+    """The bus load of every axis's periodic frames (the protocol's and ControllerStatus) at
+    ``can.bitrate`` (``DEFAULT_BITRATE_BPS`` if unset), CAN FD's data phase at
+    ``can.data_bitrate`` when ``can.fd`` is on."""
+    frames: list[PeriodicFrame] = []
+    several = len(machine.axes) > 1
+    for drive, (protocol, host) in zip(machine.axes, links, strict=True):
+        own = (
+            *protocol.periodic(),
+            PeriodicFrame(
+                f"ControllerStatus 0x{host.status_id:03X}", 8, drive.service.status_rate_hz
+            ),
+        )
+        for f in own:
+            frames.append(f._replace(name=f"{drive.name}: {f.name}") if several else f)
+    return bus_load(frames, *bitrates_bps(machine))
+
+
+def checked_load(machine: MachineConfig, links: tuple[Link, ...]) -> Load:
+    """``expected_load``, refused (a ConfigError of one line) over ``can.max_load``."""
+    load = expected_load(machine, links)
+    limit = machine.bus.max_bus_load
+    if load.share > limit:
+        raise ConfigError(
+            machine.source,
+            "can.max_load",
+            f"a bus load of at most {limit:.0%} at {describe_bitrate(machine)}",
+            describe(load),
+        )
+    return load
+
+
+DEFAULT_BITRATE_BPS = 500_000  # when can.bitrate is not set (socketcan takes it from ip link)
+
+
+def bitrates_bps(machine: MachineConfig) -> tuple[float, float | None]:
+    """The nominal bitrate (``can.bitrate``, else ``DEFAULT_BITRATE_BPS``) and, with
+    ``can.fd``, the data phase's (``can.data_bitrate``, else the nominal), else None."""
+    can_cfg = machine.bus.can
+    nominal = float(can_cfg.get("bitrate") or DEFAULT_BITRATE_BPS)
+    data = float(can_cfg.get("data_bitrate") or nominal) if can_cfg.get("fd") else None
+    return nominal, data
+
+
+def describe_bitrate(machine: MachineConfig) -> str:
+    nominal, data = bitrates_bps(machine)
+    unset = "" if machine.bus.can.get("bitrate") else " (can.bitrate not set)"
+    fd = "" if data is None else f", CAN FD data phase {data:.0f} bit/s"
+    return f"{nominal:.0f} bit/s{unset}{fd}"
+
+
+def frame_times(machine: MachineConfig) -> tuple[float, ...]:
+    """A frame's time on this bus by its length (``bus_budget.frame_times_s``)."""
+    return frame_times_s(*bitrates_bps(machine))
 
 
 def make_emulator(scenario: Scenario, drive: DriveConfig, **options: Any) -> EmulatedDrive:

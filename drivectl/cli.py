@@ -17,7 +17,7 @@ from drivectl.errors import DrivectlError, TransportError
 from drivectl.protocols.registry import PROTOCOLS
 
 if TYPE_CHECKING:
-    from drivectl.config import DriveConfig
+    from drivectl.config import DriveConfig, MachineConfig
 
 EXIT_USAGE = 2
 
@@ -32,29 +32,41 @@ def _progress_bar(k: int, n: int) -> None:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
-    from drivectl.config import bounds_note, load_drive_config, load_scenario
+    from drivectl.config import bounds_note, load_scenarios
     from drivectl.output import format_summary, samples_path, write_outputs
-    from drivectl.sim import check_compatible, simulate
+    from drivectl.sim import check_compatible, pair_axes, simulate_axes
 
-    scenario = load_scenario(args.scenario)
-    drive = _with_wire(load_drive_config(args.config), args.profile, args.firmware, args.node_id)
-    check_compatible(scenario, drive)  # (a bad input is one line, before any note)
-    note = bounds_note(drive)
-    if note is not None:
-        print(note, file=sys.stderr)
-    show_progress = sys.stderr.isatty() and scenario.samples >= 50_000
-    result = simulate(
-        scenario,
-        drive,
+    scenarios = load_scenarios(args.scenario)
+    machine = _wired_config(args)
+    pairs = pair_axes(scenarios, machine)
+    for scenario, drive in pairs:
+        check_compatible(scenario, drive)  # (a bad input is one line, before any note)
+    several = len(pairs) > 1
+    for _, drive in pairs:
+        note = bounds_note(drive)
+        if note is not None:
+            print(f"axis {drive.name}: {note}" if several else note, file=sys.stderr)
+    out = Path(args.out) if args.out else None
+    # one folder per axis with several: each axis its own rows, sample times and plots
+    dirs = [None if out is None else out / d.name if several else out for _, d in pairs]
+    total = sum(sc.samples for sc, _ in pairs)
+    show_progress = sys.stderr.isatty() and total >= 50_000
+    results = simulate_axes(
+        pairs,
         seed=args.seed,
         progress=_progress_bar if show_progress else None,
         keep="plot",  # the summary over every sample, memory bounded whatever the length
-        csv_path=samples_path(Path(args.out)) if args.out else None,
+        csv_paths=[None if d is None else samples_path(d) for d in dirs],
     )
-    written = write_outputs(result, Path(args.out)) if args.out else []
     if args.json:
-        print(json.dumps(result.summary))
-    else:
+        summaries = [r.summary for r in results]
+        print(json.dumps(summaries if several else summaries[0]))
+    for result, folder in zip(results, dirs, strict=True):
+        written = write_outputs(result, folder) if folder is not None else []
+        if args.json:
+            continue
+        if several:
+            print(f"axis {result.drive.name}")
         print(format_summary(result.summary))
         for path in written:
             print(f"wrote {path}")
@@ -72,18 +84,34 @@ BENCH_WATCHDOG_S = 0.02
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from drivectl.config import load_drive_config, load_scenario
+    from drivectl.config import MachineConfig, load_config, load_scenario
     from drivectl.logs import setup_logging
     from drivectl.service.daemon import run_daemon
 
     setup_logging()
-    drive = load_drive_config(args.config)
-    if args.telemetry:
-        drive = _with_service(drive, telemetry=Path(args.telemetry))
-    if args.can_log:
-        drive = _with_service(drive, can_log=Path(args.can_log))
+    machine = load_config(args.config)
+    several = len(machine.axes) > 1
+    axes = []
+    for drive in machine.axes:
+        if args.telemetry:  # one file per axis: each axis has its own rows and sample times
+            path = Path(args.telemetry)
+            if several:
+                path = path.with_name(f"{path.stem}-{drive.name}{path.suffix}")
+            drive = _with_service(drive, telemetry=path)
+        if args.can_log:
+            drive = _with_service(drive, can_log=Path(args.can_log))
+        axes.append(drive)
+    machine = MachineConfig(machine.source, tuple(axes))
     if not args.emulate:
-        return run_daemon(drive, args.duration)
+        return run_daemon(machine, args.duration)
+    if several:
+        print(
+            f"{machine.source}: axes: expected one axis for --emulate (bench mode), got "
+            f"{len(machine.axes)}: run drivectl emulate in a process of its own",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
+    drive = machine.axes[0]
     # bench mode: the emulator in a thread on a private virtual bus
     from drivectl.build import make_emulator
     from drivectl.emulator.runner import run_emulator
@@ -119,6 +147,26 @@ def cmd_run(args: argparse.Namespace) -> int:
             thread.join(2.0)
 
 
+def _wired_config(args: argparse.Namespace) -> MachineConfig:
+    """``--config`` with the command line's --profile, --firmware and --node-id (which only
+    a single-axis config takes)."""
+    from drivectl.config import load_config
+    from drivectl.errors import ConfigError
+
+    machine = load_config(args.config)
+    if len(machine.axes) == 1:
+        wired = _with_wire(machine.axes[0], args.profile, args.firmware, args.node_id)
+        return dataclasses.replace(machine, axes=(wired,))
+    if (args.profile, args.firmware, args.node_id) != (None, None, None):
+        raise ConfigError(
+            machine.source,
+            "axes",
+            "one axis for --profile, --firmware or --node-id (set each axis's wire: instead)",
+            f"{len(machine.axes)} axes",
+        )
+    return machine
+
+
 def _with_wire(
     drive: DriveConfig, profile: str | None, firmware: str | None, node_id: int | None
 ) -> DriveConfig:
@@ -147,27 +195,41 @@ def _with_wire(
 
 def cmd_emulate(args: argparse.Namespace) -> int:
     from drivectl.build import make_emulator
-    from drivectl.config import load_drive_config, load_scenario
-    from drivectl.emulator.runner import run_emulator
+    from drivectl.config import load_scenarios
+    from drivectl.emulator.runner import run_emulators
     from drivectl.logs import setup_logging
+    from drivectl.sim import pair_axes
     from drivectl.transport import Transport
 
     setup_logging()
-    scenario = load_scenario(args.scenario)
-    drive = _with_wire(load_drive_config(args.config), args.profile, args.firmware, args.node_id)
-    bus = dict(drive.service.can)
+    scenarios = load_scenarios(args.scenario)
+    machine = _wired_config(args)
+    pairs = pair_axes(scenarios, machine)
+    bus = dict(machine.bus.can)
     if args.can_interface:
         bus["interface"] = args.can_interface
     if args.can_channel:
         bus["channel"] = args.can_channel
-    options: dict[str, object] = {
-        "latch": args.latch,
-        "watchdog_samples": max(1, round(args.watchdog_timeout / scenario.sample_time_s)),
-        "start_enabled": args.start_enabled,
-    }
-    if args.watchdog_feed is not None:
-        options["watchdog_feed"] = args.watchdog_feed
-    emulator = make_emulator(scenario, drive, **options)
+    drives = []
+    for scenario, drive in pairs:
+        options: dict[str, object] = {
+            "latch": args.latch,
+            "watchdog_samples": max(1, round(args.watchdog_timeout / scenario.sample_time_s)),
+            "start_enabled": args.start_enabled,
+        }
+        if args.watchdog_feed is not None:
+            options["watchdog_feed"] = args.watchdog_feed
+        drives.append((scenario, make_emulator(scenario, drive, **options)))
+    truth = Path(args.truth) if args.truth else None
+    several = len(drives) > 1
+    truths = [
+        None
+        if truth is None
+        else truth.with_name(f"{truth.stem}-{d.name}{truth.suffix}")
+        if several
+        else truth
+        for _, d in pairs
+    ]
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
@@ -175,12 +237,12 @@ def cmd_emulate(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    with Transport.open(bus, list(emulator.receive_ids)) as transport:
-        run_emulator(
-            scenario,
+    ids = [i for _, emulator in drives for i in emulator.receive_ids]
+    with Transport.open(bus, ids) as transport:
+        run_emulators(
+            drives,
             transport,
-            emulator,
-            truth_path=Path(args.truth) if args.truth else None,
+            truth_paths=truths,
             duration_s=args.duration,
             forever=args.forever,
             stop=stop,
@@ -189,57 +251,63 @@ def cmd_emulate(args: argparse.Namespace) -> int:
 
 
 def cmd_reset(args: argparse.Namespace) -> int:
-    """Send fault-reset requests (Setpoint frames with FaultReset) on the daemon's bus."""
+    """Send fault-reset requests (Setpoint frames with FaultReset) to the daemon's axes."""
     import time
 
     from drivectl.build import drivectl_codec
     from drivectl.codec import Setpoint
-    from drivectl.config import load_drive_config
+    from drivectl.config import load_config
+    from drivectl.errors import ConfigError
     from drivectl.transport import Transport
 
-    drive = load_drive_config(args.config)
-    host = drive.service.host
-    profile = drivectl_codec(host.dbc, host.node_id, "host.dbc", drive.source)
-    with Transport.open(drive.service.can, []) as bus:
+    machine = load_config(args.config)
+    if args.all:
+        axes = machine.axes
+    elif args.axis is not None:
+        axes = (machine.axis(args.axis),)
+    elif len(machine.axes) == 1:
+        axes = machine.axes
+    else:
+        names = ", ".join(d.name for d in machine.axes)
+        raise ConfigError(machine.source, "axes", f"--axis NAME ({names}) or --all", "neither")
+    profiles = [
+        drivectl_codec(d.service.host.dbc, d.service.host.node_id, "host.dbc", d.source)
+        for d in axes
+    ]
+    period_s = max(d.sample_time_s for d in axes)
+    with Transport.open(machine.bus.can, []) as bus:
         # a new sender: the daemon may reject the first frame as a counter jump, then resyncs
         for _ in range(3):
-            data = profile.encode_setpoint(Setpoint(args.velocity, args.enable, True))
-            if not bus.send(profile.setpoint_id, data, time.monotonic() + 0.1):
-                print(f"drivectl: reset: send failed: {bus.last_send_error}", file=sys.stderr)
-                return 1
-            time.sleep(drive.sample_time_s)
-    print(f"sent fault-reset requests to node {profile.node_id} (0x{profile.setpoint_id:03X})")
+            for profile in profiles:
+                data = profile.encode_setpoint(Setpoint(args.velocity, args.enable, True))
+                if not bus.send(profile.setpoint_id, data, time.monotonic() + 0.1):
+                    print(f"drivectl: reset: send failed: {bus.last_send_error}", file=sys.stderr)
+                    return 1
+            time.sleep(period_s)
+    for drive, profile in zip(axes, profiles, strict=True):
+        print(
+            f"sent fault-reset requests to axis {drive.name}: node {profile.node_id} "
+            f"(0x{profile.setpoint_id:03X})"
+        )
     return 0
 
 
-DEFAULT_BITRATE_BPS = 500_000  # when can.bitrate is not set (socketcan takes it from ip link)
-MAX_BUS_LOAD = 0.8
-
-
 def cmd_check(args: argparse.Namespace) -> int:
-    """Validate a drive config without opening the bus: its files, ids and bus load."""
-    from drivectl.build import make_link
-    from drivectl.bus_budget import PeriodicFrame, bus_load, describe
-    from drivectl.config import load_drive_config
+    """Validate a config without opening the bus: its files, ids and bus load."""
+    from drivectl.build import checked_load, describe_bitrate, expected_load, make_links
+    from drivectl.bus_budget import describe
+    from drivectl.config import load_config
 
-    drive = load_drive_config(args.config)
-    protocol, host = make_link(drive)  # reads the DBCs, checks the ids
-    svc = drive.service
-    status = PeriodicFrame(f"ControllerStatus 0x{host.status_id:03X}", 8, svc.status_rate_hz)
-    bitrate = svc.can.get("bitrate")
-    load = bus_load((*protocol.periodic(), status), float(bitrate or DEFAULT_BITRATE_BPS))
-    rate = f"{bitrate} bit/s" if bitrate else f"{DEFAULT_BITRATE_BPS} bit/s (can.bitrate not set)"
-    print(
-        f"{drive.source}: {protocol.name} node {protocol.node_id}, sample_time "
-        f"{drive.sample_time_s:g} s: bus load {describe(load)} at {rate}"
-    )
-    if load.share > MAX_BUS_LOAD:
+    machine = load_config(args.config)
+    links = make_links(machine)  # reads the DBCs, checks the ids across axes
+    load = expected_load(machine, links)
+    for drive, (protocol, _) in zip(machine.axes, links, strict=True):
         print(
-            f"{drive.source}: can: expected a bus load of at most {MAX_BUS_LOAD:.0%}, "
-            f"got {describe(load)}",
-            file=sys.stderr,
+            f"{machine.source}: axis {drive.name}: {protocol.name} node {protocol.node_id}, "
+            f"sample_time {drive.sample_time_s:g} s"
         )
-        return EXIT_USAGE
+    print(f"{machine.source}: bus load at {describe_bitrate(machine)}: {describe(load)}")
+    checked_load(machine, links)  # over can.max_load: one line, exit 2
     return 0
 
 
@@ -292,9 +360,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--velocity", type=float, default=0.0, help="the setpoint sent with it (rad/s)"
     )
     rst.add_argument("--enable", action="store_true", help="request enable in the same frames")
+    which = rst.add_mutually_exclusive_group()
+    which.add_argument("--axis", metavar="NAME", help="the axis to reset (a config with axes:)")
+    which.add_argument("--all", action="store_true", help="reset every axis")
     rst.set_defaults(func=cmd_reset)
 
-    chk = sub.add_parser("check", help="validate a drive config (files, ids, bus load), no bus")
+    chk = sub.add_parser("check", help="validate a config (files, ids, bus load), no bus")
     chk.add_argument("--config", default="config/drive.yaml", help="drive config")
     chk.set_defaults(func=cmd_check)
 

@@ -10,20 +10,22 @@ answers with the command; the drive latches it and integrates to t_k+1.
 from __future__ import annotations
 
 import dataclasses
+import heapq
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from drivectl.build import make_emulator, make_link
-from drivectl.config import DriveConfig, Scenario
+from drivectl.build import make_emulator, make_links
+from drivectl.config import DriveConfig, MachineConfig, Scenario
 from drivectl.core.estimators import Estimator
-from drivectl.emulator.motor import Truth
+from drivectl.emulator.motor import EmulatedDrive, Truth
 from drivectl.errors import ConfigError
-from drivectl.service.controller import Controller, Sample
+from drivectl.service.axes import Axes, Axis
+from drivectl.service.controller import Handled, Sample
 from drivectl.service.reference_source import ProfileReference
 from drivectl.sim_record import RunRecord
 from drivectl.transport import Transport, unique_virtual_channel
@@ -80,65 +82,178 @@ def simulate(
     csv_path: Path | None = None,
     latency_s: float = 0.0,
 ) -> SimResult:
-    """``estimator``: instead of the drive config's (the oracle of tools/compare_estimators.py).
-    ``keep="plot"``: ``columns`` holds a bounded copy for the plots (the summary is over every
-    sample either way); ``csv_path``: every row written there as it comes."""
-    check_compatible(scenario, drive)
-    drive = with_scenario_estimate(scenario, drive)
-    seed = scenario.seed if seed is None else seed
-    n_samples = scenario.samples
-    ts = scenario.sample_time_s
-    protocol, host = make_link(drive)
-    reference = ProfileReference(scenario.reference, ts, drive.control.input_delay_samples)
-    controller = Controller(drive, protocol, host, reference, estimator)
-    emulator = make_emulator(scenario, drive, latch=latch, start_enabled=True, seed=seed)
+    """One axis: ``simulate_axes`` with one.  ``estimator``: instead of the drive config's
+    (the oracle of tools/compare_estimators.py).  ``keep="plot"``: ``columns`` holds a
+    bounded copy for the plots (the summary is over every sample either way); ``csv_path``:
+    every row written there as it comes."""
+    return simulate_axes(
+        ((scenario, drive),),
+        seed=seed,
+        progress=progress,
+        latch=latch,
+        estimators=(estimator,),
+        keep=keep,
+        csv_paths=(csv_path,),
+        latency_s=latency_s,
+    )[0]
+
+
+def pair_axes(
+    scenarios: Sequence[Scenario], machine: MachineConfig
+) -> tuple[tuple[Scenario, DriveConfig], ...]:
+    """Each axis of the config with the scenario that plays it: a single-axis scenario plays
+    a single-axis config; a scenario with ``axes:`` names every axis of the config."""
+    if len(scenarios) == 1 and scenarios[0].axis is None:
+        if len(machine.axes) != 1:
+            names = ", ".join(d.name for d in machine.axes)
+            raise ConfigError(
+                scenarios[0].source,
+                "axes",
+                f"a scenario for each axis of {machine.source} ({names})",
+                "a single-axis scenario",
+            )
+        return ((scenarios[0], machine.axes[0]),)
+    by_name = {s.axis: s for s in scenarios}
+    for drive in machine.axes:
+        if drive.name not in by_name:
+            raise ConfigError(
+                scenarios[0].source,
+                "axes",
+                f"an axis named {drive.name} (the config {machine.source} has it)",
+                "none",
+            )
+    extra = sorted(set(by_name) - {d.name for d in machine.axes}, key=str)
+    if extra:
+        raise ConfigError(
+            scenarios[0].source,
+            "axes",
+            f"axes the config {machine.source} has",
+            ", ".join(str(e) for e in extra),
+        )
+    return tuple((by_name[d.name], d) for d in machine.axes)
+
+
+def simulate_axes(
+    pairs: Sequence[tuple[Scenario, DriveConfig]],
+    seed: int | None = None,
+    progress: Progress | None = None,
+    latch: str | None = None,
+    estimators: Sequence[Estimator | None] | None = None,
+    keep: str = "all",
+    csv_paths: Sequence[Path | None] | None = None,
+    latency_s: float = 0.0,
+) -> tuple[SimResult, ...]:
+    """Every axis on one virtual bus and one clock, each at its own sample times; the
+    instants of all axes in time order (ties: the axes' order).  At axis i's instant t:
+    its drive publishes, the controller side handles every frame queued (routed to its axis
+    by id), the timeouts of axis i, the drive side every frame queued, then axis i's motor
+    advances.  ``seed``: instead of the scenarios' (axis i's ``seed`` + i)."""
+    n_axes = len(pairs)
+    for scenario, drive in pairs:
+        check_compatible(scenario, drive)
+    pairs = [(sc, with_scenario_estimate(sc, d)) for sc, d in pairs]
+    source = pairs[0][1].source
+    machine = MachineConfig(source, tuple(d for _, d in pairs))
+    seeds = [sc.seed if seed is None else seed + i for i, (sc, _) in enumerate(pairs)]
+    links = make_links(machine)
+    references = [
+        ProfileReference(sc.reference, sc.sample_time_s, d.control.input_delay_samples)
+        for sc, d in pairs
+    ]
+    axes = Axes(machine, links, references, estimators)
+    emulators = [
+        make_emulator(sc, d, latch=latch, start_enabled=True, seed=sd)
+        for (sc, d), sd in zip(pairs, seeds, strict=True)
+    ]
+    to_emulator: dict[int, EmulatedDrive] = {
+        can_id: emu for emu in emulators for can_id in emu.receive_ids
+    }
     channel = unique_virtual_channel()
-    ctl_bus = Transport.virtual(channel, list(controller.receive_ids))
-    emu_bus = Transport.virtual(channel, list(emulator.receive_ids))
-    record = RunRecord(scenario, keep, csv_path)
-    tick = max(1, n_samples // 100)
-    safety = controller.safety
+    ctl_bus = Transport.virtual(channel, list(axes.receive_ids))
+    emu_bus = Transport.virtual(channel, list(to_emulator))
+    paths = list(csv_paths) if csv_paths is not None else [None] * n_axes
+    records = [RunRecord(sc, keep, path) for (sc, _), path in zip(pairs, paths, strict=True)]
+    last: list[Sample | None] = [None] * n_axes
+    total = sum(sc.samples + 1 for sc, _ in pairs)
+    tick = max(1, total // 100)
+    done = 0
+    route = axes.route
+    # the next instant of every axis: (time, axis, k)
+    instants = [(0.0, i, 0) for i in range(n_axes)]
+    heapq.heapify(instants)
     try:
-        for k in range(n_samples + 1):
-            t = k * ts
+        while instants:
+            t, i, k = heapq.heappop(instants)
+            scenario = pairs[i][0]
+            ctl = axes.axes[i].controller
+            emulator = emulators[i]
             for can_id, data in emulator.publish():
                 emu_bus.send(can_id, data)
-            sample: Sample | None = None  # the controller's, or none (no frame reached it)
+            last[i] = None  # the controller's sample of axis i at t, or none
             while (frame := ctl_bus.recv(0.0)) is not None:
-                handled = controller.on_frame(frame.can_id, frame.data, t)
+                axis = route[frame.can_id]
+                handled = axis.controller.on_frame(frame.can_id, frame.data, t)
                 if handled.sample is not None:
-                    sample = handled.sample
-                for can_id, data in handled.frames:
-                    ctl_bus.send(can_id, data)
-            for can_id, data in controller.tick(t).frames:
-                ctl_bus.send(can_id, data)
-            for request in controller.requests(t):
+                    last[axis.index] = handled.sample
+                _send(ctl_bus, handled.frames)
+                _group_stop(axes, axis, handled, t, ctl_bus)
+            handled = ctl.tick(t)
+            _send(ctl_bus, handled.frames)
+            _group_stop(axes, axes.axes[i], handled, t, ctl_bus)
+            for request in ctl.requests(t):
                 ctl_bus.send_remote(*request)
             # the supervisor's state after sample k, frame or not (a feedback timeout
             # changes it in tick(), between frames)
-            state, fault_code = safety.supervisor.state, safety.fault_code
+            state, fault_code = ctl.safety.supervisor.state, ctl.safety.fault_code
             while (frame := emu_bus.recv(0.0)) is not None:
-                emulator.on_frame(frame.can_id, frame.data, t + latency_s, frame.is_remote)
+                to_emulator[frame.can_id].on_frame(
+                    frame.can_id, frame.data, t + latency_s, frame.is_remote
+                )
+            n_samples = scenario.samples
             truth = emulator.advance() if k < n_samples else emulator.now()
-            r = reference.at(k, t)[0]
-            record.add(k, _row(t, r, truth, sample, state, fault_code))
-            if progress is not None and k % tick == 0:
-                progress(k, n_samples)
+            r = references[i].at(k, t)[0]
+            records[i].add(k, _row(t, r, truth, last[i], state, fault_code))
+            if k < n_samples:
+                heapq.heappush(instants, ((k + 1) * scenario.sample_time_s, i, k + 1))
+            done += 1
+            if progress is not None and done % tick == 0:
+                progress(done, total)
     finally:
         ctl_bus.close()
         emu_bus.close()
-        record.close()
+        for record in records:
+            record.close()
     if progress is not None:
-        progress(n_samples, n_samples)
-    summary = record.summary(scenario, seed)
-    final = controller.loop.estimator.theta
-    summary["final_estimate"] = {"a": final.a, "b": final.b, "d": final.d}
-    summary["estimator"] = drive.estimator.kind
-    summary["input_delay_samples"] = drive.control.input_delay_samples
-    summary["latch"] = emulator.latch
-    rejected = dict(protocol.rejected() + host.rejected())
-    columns = record.columns()
-    return SimResult(scenario, drive, seed, columns, summary, emulator.latch, rejected)
+        progress(total, total)
+    results = []
+    for (scenario, drive), record, axis, emulator, sd in zip(
+        pairs, records, axes.axes, emulators, seeds, strict=True
+    ):
+        summary = record.summary(scenario, sd)
+        final = axis.controller.loop.estimator.theta
+        summary["final_estimate"] = {"a": final.a, "b": final.b, "d": final.d}
+        summary["estimator"] = drive.estimator.kind
+        summary["input_delay_samples"] = drive.control.input_delay_samples
+        summary["latch"] = emulator.latch
+        if n_axes > 1:
+            summary["axis"] = drive.name
+        ctl = axis.controller
+        rejected = dict(ctl.protocol.rejected() + ctl.host.rejected())
+        results.append(
+            SimResult(scenario, drive, sd, record.columns(), summary, emulator.latch, rejected)
+        )
+    return tuple(results)
+
+
+def _send(bus: Transport, frames: list[tuple[int, bytes]]) -> None:
+    for can_id, data in frames:
+        bus.send(can_id, data)
+
+
+def _group_stop(axes: Axes, axis: Axis, handled: Handled, t: float, bus: Transport) -> None:
+    if handled.stopped is not None:
+        for _, h in axes.group_stop(axis, handled, t):
+            _send(bus, h.frames)
 
 
 _NO_SAMPLE = (math.nan,) * 11  # the controller's 11 columns of a row

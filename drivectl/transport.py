@@ -162,6 +162,7 @@ class Transport:
         self.send_failures = 0
         self.error_frames = 0
         self.last_send_error = ""
+        self.fd = False  # send CAN FD frames with bit-rate switching (can.fd)
 
     @classmethod
     def open(cls, bus_kwargs: Mapping[str, Any], receive_ids: Iterable[int]) -> Transport:
@@ -179,7 +180,9 @@ class Transport:
         except (can.CanError, OSError, ValueError, TypeError, ImportError) as exc:
             where = ", ".join(f"{k}={v!r}" for k, v in bus_kwargs.items())
             raise TransportError(f"cannot open CAN bus ({where}): {exc}") from None
-        return cls(bus, str(bus_kwargs.get("channel", "")), receive_ids)
+        transport = cls(bus, str(bus_kwargs.get("channel", "")), receive_ids)
+        transport.fd = bool(bus_kwargs.get("fd"))
+        return transport
 
     @classmethod
     def virtual(cls, channel: str, receive_ids: Iterable[int]) -> Transport:
@@ -230,7 +233,14 @@ class Transport:
         msg = (
             None
             if virtual
-            else can.Message(arbitration_id=can_id, data=data, is_extended_id=False, check=False)
+            else can.Message(
+                arbitration_id=can_id,
+                data=data,
+                is_extended_id=False,
+                is_fd=self.fd,
+                bitrate_switch=self.fd,
+                check=False,
+            )
         )
         while True:
             try:

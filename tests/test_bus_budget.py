@@ -6,7 +6,14 @@ from pathlib import Path
 
 import pytest
 
-from drivectl.bus_budget import PeriodicFrame, bus_load, describe, frame_bits
+from drivectl.bus_budget import (
+    PeriodicFrame,
+    bus_load,
+    describe,
+    fd_frame_time_s,
+    frame_bits,
+    frame_times_s,
+)
 
 
 def test_frame_bits_by_hand() -> None:
@@ -21,6 +28,31 @@ def test_frame_bits_by_hand() -> None:
     assert frame_bits(8, extended_id=True) == 160
     with pytest.raises(ValueError, match=r"0\.\.8 bytes"):
         frame_bits(9)
+
+
+def test_can_fd_frame_times_by_hand() -> None:
+    # nominal phase: SOF, 11-bit id, RRS, IDE, FDF, res, BRS = 17 bits + 4 stuff bits, and
+    # CRC delimiter, ACK, ACK delimiter, EOF, IFS = 13 bits: 34 at the nominal rate.
+    # data phase, 8 bytes: ESI + DLC + 64 = 69 bits + floor(69 / 4) = 17 stuff bits, stuff
+    # count 4 + CRC-17 + 6 fixed stuff bits: 113 at the data rate
+    assert fd_frame_time_s(8, 1e6, 5e6) == pytest.approx(34e-6 + 113 / 5e6)  # 56.6 us
+    # no data: 5 + 1 + 4 + 17 + 6 = 33 data-phase bits
+    assert fd_frame_time_s(0, 1e6, 1e6) == pytest.approx(67e-6)
+    # 9 bytes go as 12: 5 + 96 = 101 + 25 + 27 = 153
+    assert fd_frame_time_s(9, 1e6, 1e6) == pytest.approx((34 + 153) * 1e-6)
+    # 20 bytes: CRC-21 and 7 fixed stuff bits: 165 + 41 + 4 + 21 + 7 = 238
+    assert fd_frame_time_s(20, 1e6, 1e6) == pytest.approx((34 + 238) * 1e-6)
+    # 29-bit id: 36 header bits + 8 stuff + 13 = 57 nominal
+    assert fd_frame_time_s(8, 1e6, 1e6, extended_id=True) == pytest.approx((57 + 113) * 1e-6)
+    with pytest.raises(ValueError, match=r"0\.\.64 bytes"):
+        fd_frame_time_s(65, 1e6, 1e6)
+
+
+def test_frame_times_are_the_bits_at_the_bitrate() -> None:
+    classic = frame_times_s(500_000)
+    assert len(classic) == 9 and classic[8] == pytest.approx(135 / 500_000)
+    fd = frame_times_s(1e6, 5e6)
+    assert len(fd) == 65 and fd[8] == pytest.approx(fd_frame_time_s(8, 1e6, 5e6))
 
 
 def test_one_axis_at_1_khz_is_about_a_quarter_of_a_1_mbit_bus() -> None:
@@ -55,8 +87,11 @@ def test_drivectl_check_reports_the_bus_load_of_a_config(
     assert main(["check", "--config", str(root / "config/drive.yaml")]) == 0
     out = capsys.readouterr().out
     # 50 Hz feedback and command, 10 Hz status: 110 frames of 135 bits at 500 kbit/s
-    assert "drivectl node 1, sample_time 0.02 s: bus load 3.0 % of the bus; largest: " in out
-    assert "(can.bitrate not set)" in out
+    assert "axis axis: drivectl node 1, sample_time 0.02 s\n" in out
+    assert (
+        "drive.yaml: bus load at 500000 bit/s (can.bitrate not set): 3.0 % of the bus; largest: "
+        in out
+    )
 
 
 def test_drivectl_check_refuses_a_bus_that_would_be_too_full(
@@ -79,5 +114,8 @@ def test_drivectl_check_refuses_a_bus_that_would_be_too_full(
     assert main(["check", "--config", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     # 1 kHz encoder estimates (135 bits) and torque (95 bits) alone are 92 % of 250 kbit/s
-    assert len(err) == 1 and "can: expected a bus load of at most 80%, got 9" in err[0]
+    assert (
+        len(err) == 1
+        and "can.max_load: expected a bus load of at most 80% at 250000 bit/s, got 9" in err[0]
+    )
     assert "largest: odrive 0: Get_Encoder_Estimates 54.0 %" in err[0]

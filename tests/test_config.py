@@ -118,7 +118,7 @@ DRIVE_CASES = [
         "estimator:\n  kind",
         "estimator: 3\nx:\n  kind",
         "x: expected one of sample_time, reference_model, estimator, control, can, wire, "
-        "host, reference, enable, status_rate, telemetry, can_log, log_interval, safety, "
+        "host, reference, enable, status_rate, telemetry, can_log, log_interval, safety, name, "
         "got unknown key 'x'",
     ),
     (

@@ -5,7 +5,13 @@ Every bad input raises ``ConfigError`` with one line: ``<file>: <key path>: expe
 <what>, got <what>``.
 """
 
-from drivectl.config.load import load_drive_config, load_scenario, read_yaml
+from drivectl.config.load import (
+    load_config,
+    load_drive_config,
+    load_scenario,
+    load_scenarios,
+    read_yaml,
+)
 from drivectl.config.model import (
     MAX_BLOCK_SAMPLES,
     ControlConfig,
@@ -15,6 +21,7 @@ from drivectl.config.model import (
     FaultKind,
     FaultSpec,
     GradientConfig,
+    MachineConfig,
     PlantConfig,
     RlsConfig,
     Scenario,
@@ -32,13 +39,16 @@ __all__ = [
     "FaultKind",
     "FaultSpec",
     "GradientConfig",
+    "MachineConfig",
     "PlantConfig",
     "RlsConfig",
     "Scenario",
     "at_sample_time",
     "bounds_note",
+    "load_config",
     "load_drive_config",
     "load_scenario",
+    "load_scenarios",
     "read_yaml",
     "with_kind",
 ]

@@ -6,11 +6,13 @@ with one line: ``<file>: <key path>: expected <what>, got <what>``.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import yaml
 
 from drivectl.config.model import (
+    DEFAULT_AXIS_NAME,
     ControlConfig,
     DriveConfig,
     EstimatorConfig,
@@ -18,13 +20,14 @@ from drivectl.config.model import (
     FaultKind,
     FaultSpec,
     GradientConfig,
+    MachineConfig,
     PlantConfig,
     RlsConfig,
     Scenario,
 )
 from drivectl.config.reference import reference_profile
 from drivectl.config.schema import Node
-from drivectl.config.service import SERVICE_KEYS, parse_service
+from drivectl.config.service import BUS_KEYS, SERVICE_KEYS, parse_service
 from drivectl.core.zoh import DiscretePlant, ParameterBox, PhysicalRanges, discretize
 from drivectl.errors import ConfigError
 from drivectl.plant import MotorSegment
@@ -54,22 +57,63 @@ def read_yaml(path: str | Path) -> Node:
 # ---------------------------------------------------------------- drive config
 
 
-def load_drive_config(path: str | Path) -> DriveConfig:
+AXIS_KEYS = ("sample_time", "reference_model", "estimator", "control")
+AXIS_NAME = re.compile(r"[A-Za-z0-9_-]{1,32}")
+
+
+def load_config(path: str | Path) -> MachineConfig:
+    """A drive config: one axis (the keys at the top) or several (``axes:``, the bus's keys
+    at the top)."""
     root = read_yaml(path)
-    root.keys(
-        required=("sample_time", "reference_model", "estimator", "control"),
-        optional=SERVICE_KEYS,
-    )
-    sample_time_s = root["sample_time"].number(gt=0.0)
-    rm = root["reference_model"]
+    base = Path(path).resolve().parent
+    if not isinstance(root.value, dict) or "axes" not in root.value:
+        root.keys(required=AXIS_KEYS, optional=(*SERVICE_KEYS, "name"))
+        name = _name(root["name"]) if "name" in root else DEFAULT_AXIS_NAME
+        return MachineConfig(root.source, (_axis(root, base, None, 0, name),))
+    root.keys(required=("axes",), optional=BUS_KEYS)
+    axes: list[DriveConfig] = []
+    for index, item in enumerate(root["axes"].items(min_length=1)):
+        item.keys(
+            required=(*AXIS_KEYS, "name"),
+            optional=tuple(k for k in SERVICE_KEYS if k not in BUS_KEYS),
+        )
+        name = _name(item["name"])
+        if any(a.name == name for a in axes):
+            raise item["name"].fail("a name no other axis has", repr(name))
+        axes.append(_axis(item, base, root, index, name))
+    return MachineConfig(root.source, tuple(axes))
+
+
+def load_drive_config(path: str | Path) -> DriveConfig:
+    """A single-axis config (a file with ``axes:`` is refused: ``load_config``)."""
+    machine = load_config(path)
+    if len(machine.axes) != 1:
+        names = ", ".join(d.name for d in machine.axes)
+        raise ConfigError(
+            machine.source, "axes", "a single-axis config here", f"{len(machine.axes)} ({names})"
+        )
+    return machine.axes[0]
+
+
+def _name(node: Node) -> str:
+    name = node.string()
+    if not AXIS_NAME.fullmatch(name):
+        raise node.fail("a name of letters, digits, _ and - (at most 32)", repr(name))
+    return name
+
+
+def _axis(node: Node, base: Path, bus: Node | None, index: int, name: str) -> DriveConfig:
+    sample_time_s = node["sample_time"].number(gt=0.0)
+    rm = node["reference_model"]
     rm.keys(required=("time_constant",))
     return DriveConfig(
-        source=root.source,
+        source=node.source,
         sample_time_s=sample_time_s,
         reference_time_constant_s=rm["time_constant"].number(gt=0.0),
-        estimator=_estimator(root["estimator"], sample_time_s),
-        control=_control(root["control"]),
-        service=parse_service(root, Path(path).resolve().parent),
+        estimator=_estimator(node["estimator"], sample_time_s),
+        control=_control(node["control"]),
+        service=parse_service(node, base, bus, index),
+        name=name,
     )
 
 
@@ -201,13 +245,49 @@ def _control(node: Node) -> ControlConfig:
 # ---------------------------------------------------------------- scenarios
 
 
+SCENARIO_KEYS = ("sample_time", "plant", "reference")
+SCENARIO_OPTIONAL = ("metrics", "faults", "initial_estimate")
+
+
 def load_scenario(path: str | Path) -> Scenario:
+    """A single-axis scenario (a file with ``axes:`` is refused: ``load_scenarios``)."""
+    scenarios = load_scenarios(path)
+    if len(scenarios) != 1:
+        raise ConfigError(
+            str(path), "axes", "a single-axis scenario here", f"{len(scenarios)} axes"
+        )
+    return scenarios[0]
+
+
+def load_scenarios(path: str | Path) -> tuple[Scenario, ...]:
+    """A scenario: one motor (the keys at the top) or one per axis (``axes:``, each item
+    named after the config's axis it plays, its seed by default the file's plus its place),
+    all on one clock for ``duration``."""
     root = read_yaml(path)
-    root.keys(
-        required=("name", "duration", "sample_time", "seed", "plant", "reference"),
-        optional=("metrics", "faults", "initial_estimate"),
-    )
+    if not isinstance(root.value, dict) or "axes" not in root.value:
+        root.keys(
+            required=("name", "duration", "sample_time", "seed", "plant", "reference"),
+            optional=SCENARIO_OPTIONAL,
+        )
+        duration_s = root["duration"].number(gt=0.0)
+        seed = root["seed"].integer(ge=0)
+        return (_scenario(root, root["name"].string(), duration_s, seed, None),)
+    root.keys(required=("name", "duration", "axes"), optional=("seed",))
+    name = root["name"].string()
     duration_s = root["duration"].number(gt=0.0)
+    base_seed = root["seed"].integer(ge=0) if "seed" in root else 0
+    out: list[Scenario] = []
+    for index, item in enumerate(root["axes"].items(min_length=1)):
+        item.keys(required=("name", *SCENARIO_KEYS), optional=(*SCENARIO_OPTIONAL, "seed"))
+        axis = _name(item["name"])
+        if any(s.axis == axis for s in out):
+            raise item["name"].fail("a name no other axis has", repr(axis))
+        seed = item["seed"].integer(ge=0) if "seed" in item else base_seed + index
+        out.append(_scenario(item, f"{name}/{axis}", duration_s, seed, axis))
+    return tuple(out)
+
+
+def _scenario(root: Node, name: str, duration_s: float, seed: int, axis: str | None) -> Scenario:
     sample_time_s = root["sample_time"].number(gt=0.0)
     if sample_time_s > duration_s:
         raise ConfigError(
@@ -224,15 +304,16 @@ def load_scenario(path: str | Path) -> Scenario:
             settle = metrics["settle_time"].number(ge=0.0, lt=duration_s)
     return Scenario(
         source=root.source,
-        name=root["name"].string(),
+        name=name,
         duration_s=duration_s,
         sample_time_s=sample_time_s,
-        seed=root["seed"].integer(ge=0),
+        seed=seed,
         plant=_plant(root["plant"]),
         reference=reference_profile(root["reference"], duration_s),
         settle_time_s=settle,
         faults=_faults(root["faults"]) if "faults" in root else (),
         initial_estimate=_theta(root["initial_estimate"]) if "initial_estimate" in root else None,
+        axis=axis,
     )
 
 

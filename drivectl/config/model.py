@@ -82,14 +82,42 @@ class ControlConfig:
     torque_rate_limit_per_s: float | None
 
 
+DEFAULT_AXIS_NAME = "axis"  # a single-axis file's axis, unless it says ``name:``
+
+
 @dataclass(frozen=True, slots=True)
 class DriveConfig:
+    """One axis: its drive, its loop and its daemon keys."""
+
     source: str
     sample_time_s: float
     reference_time_constant_s: float
     estimator: EstimatorConfig
     control: ControlConfig
     service: ServiceConfig = field(default_factory=ServiceConfig)
+    name: str = DEFAULT_AXIS_NAME
+
+
+@dataclass(frozen=True, slots=True)
+class MachineConfig:
+    """A config file: every axis on one CAN bus (a file without ``axes:``: one axis).  The
+    bus's keys (``can``, ``can_log``, ``log_interval``) are the file's, the same in every
+    axis's ``service``."""
+
+    source: str
+    axes: tuple[DriveConfig, ...]
+
+    @property
+    def bus(self) -> ServiceConfig:
+        """The bus's keys (``can``, ``max_bus_load``, ``can_log``, ``log_interval_s``)."""
+        return self.axes[0].service
+
+    def axis(self, name: str) -> DriveConfig:
+        for drive in self.axes:
+            if drive.name == name:
+                return drive
+        names = ", ".join(d.name for d in self.axes)
+        raise ConfigError(self.source, "axes", f"an axis named one of {names}", repr(name))
 
 
 def bounds_note(drive: DriveConfig) -> str | None:
@@ -178,6 +206,7 @@ class Scenario:
     # the estimate the controller starts from in this scenario (the sim's; None: the drive
     # config's estimator.initial): a badly wrong start is a scenario of its own
     initial_estimate: DiscretePlant | None = None
+    axis: str | None = None  # the config's axis it plays (a scenario file with axes:)
 
     @property
     def samples(self) -> int:

@@ -40,12 +40,20 @@ class StartMode(StrEnum):
     FALLBACK = "fallback"  # the PI on estimator.initial until it proves good (commissioning)
 
 
+class SafetyGroup(StrEnum):
+    ALL = "all"  # a stop of any axis of the group stops every axis of it (coupled mechanisms)
+    AXIS = "axis"  # this axis stops alone and is stopped by none
+
+
 class DelayMismatch(StrEnum):
     FALLBACK = "fallback"  # hold FALLBACK until the config is put right
     WARN = "warn"  # log only
 
 
 CAN_LOG_SUFFIXES = (".log", ".asc", ".blf")
+MAX_BUS_LOAD = 0.8  # can.max_load's default: the share of the bus the periodic frames may take
+# the keys of the bus, not of an axis: at the top of a file with axes:
+BUS_KEYS = ("can", "can_log", "log_interval")
 SERVICE_KEYS = (
     "can",
     "wire",
@@ -81,7 +89,8 @@ class ReferenceConfig:
 class ServiceConfig:
     can: dict[str, Any] = field(
         default_factory=lambda: {"interface": "socketcan", "channel": "can0"}
-    )
+    )  # python-can's Bus arguments (max_load taken out)
+    max_bus_load: float = MAX_BUS_LOAD  # can.max_load
     wire: WireSettings = field(default_factory=lambda: _default_wire())
     host: HostConfig = field(default_factory=HostConfig)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
@@ -101,13 +110,14 @@ def _default_wire() -> WireSettings:
     return DrivectlWire()
 
 
-def parse_host(root: Node, base_dir: Path, wire: WireSettings) -> HostConfig:
+def parse_host(root: Node, base_dir: Path, wire: WireSettings, index: int = 0) -> HostConfig:
     """``host:`` (node_id, dbc); by default drivectl's ids of the drive's node when the drive
-    speaks drivectl's protocol (one DBC for all four messages), else node 1."""
+    speaks drivectl's protocol (one DBC for all four messages), else node ``index`` + 1 (the
+    axis's place in ``axes:``, so that two axes' defaults differ)."""
     if wire.profile == "drivectl":
         default = HostConfig(wire.node_id, wire.dbc)
     else:
-        default = HostConfig(dbc=base_dir / HostConfig().dbc)
+        default = HostConfig(index + 1, base_dir / HostConfig().dbc)
     if "host" not in root:
         return default
     n = root["host"]
@@ -123,22 +133,34 @@ def _path(node: Node, base: Path) -> Path:
     return p if p.is_absolute() else base / p
 
 
-def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
-    """The optional daemon keys of a drive config; ``base_dir`` resolves relative paths."""
+def parse_service(
+    root: Node, base_dir: Path, bus: Node | None = None, index: int = 0
+) -> ServiceConfig:
+    """The optional daemon keys of an axis; ``base_dir`` resolves relative paths; ``bus``:
+    the file's top level, where a file with ``axes:`` has the bus's keys (``BUS_KEYS``);
+    ``index``: the axis's place in ``axes:``."""
     defaults = ServiceConfig()
+    top = root if bus is None else bus
     can_cfg = defaults.can
-    if "can" in root:
-        node = root["can"]
+    max_load = MAX_BUS_LOAD
+    if "can" in top:
+        node = top["can"]
         if not isinstance(node.value, dict) or "interface" not in node.value:
             raise node.fail("a mapping of python-can Bus arguments with 'interface'")
         can_cfg = dict(node.value)
+        if "max_load" in node:
+            max_load = node["max_load"].number(gt=0.0, le=1.0)
+            del can_cfg["max_load"]  # drivectl's, not python-can's
+        for key in ("bitrate", "data_bitrate"):
+            if key in node:
+                node[key].integer(ge=1)
 
     wire_profile = "drivectl"
     wire_node = root.get("wire")
     if wire_node is not None and isinstance(wire_node.value, dict) and "profile" in wire_node:
         wire_profile = wire_node["profile"].choice(WIRE_PROFILES)
     wire: WireSettings = protocol_module(wire_profile).parse_wire(wire_node, base_dir)
-    host = parse_host(root, base_dir, wire)
+    host = parse_host(root, base_dir, wire, index)
 
     reference = defaults.reference
     if "reference" in root:
@@ -175,10 +197,10 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
         )
 
     can_log = None
-    if "can_log" in root and root["can_log"].value is not None:
-        can_log = _path(root["can_log"], base_dir)
+    if "can_log" in top and top["can_log"].value is not None:
+        can_log = _path(top["can_log"], base_dir)
         if can_log.suffix not in CAN_LOG_SUFFIXES:
-            raise root["can_log"].fail(
+            raise top["can_log"].fail(
                 "a file name ending in " + ", ".join(CAN_LOG_SUFFIXES), repr(str(can_log))
             )
     telemetry = None
@@ -187,6 +209,7 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
 
     return ServiceConfig(
         can=can_cfg,
+        max_bus_load=max_load,
         wire=wire,
         host=host,
         reference=reference,
@@ -203,9 +226,7 @@ def parse_service(root: Node, base_dir: Path) -> ServiceConfig:
         telemetry=telemetry,
         can_log=can_log,
         log_interval_s=(
-            root["log_interval"].number(gt=0.0)
-            if "log_interval" in root
-            else defaults.log_interval_s
+            top["log_interval"].number(gt=0.0) if "log_interval" in top else defaults.log_interval_s
         ),
         safety=parse_safety(root),
     )
@@ -234,6 +255,7 @@ SAFETY_KEYS = (
     "start_mode",
     "fallback_learning",
     "delay_mismatch",
+    "group",
 )
 
 
@@ -269,6 +291,8 @@ class SafetyConfig:
     # is wrong (rls fits a delay-blind regression fast, and the loop cycles in and out of
     # FALLBACK); fallback: hold FALLBACK until the config is put right; warn: log only
     delay_mismatch: DelayMismatch = DelayMismatch.FALLBACK
+    # all: a stop of this axis stops every axis of the group, and theirs stop it
+    group: SafetyGroup = SafetyGroup.ALL
 
 
 def parse_safety(root: Node) -> SafetyConfig:
@@ -322,4 +346,5 @@ def parse_safety(root: Node) -> SafetyConfig:
             if "delay_mismatch" in n
             else d.delay_mismatch
         ),
+        group=SafetyGroup(n["group"].choice(tuple(SafetyGroup))) if "group" in n else d.group,
     )

@@ -47,6 +47,7 @@ class Trigger(StrEnum):
     BUS_FAULT = "bus_fault"  # bus-off or error-passive
     INVALID_FLOOD = "invalid_flood"  # more than K invalid frames in a window
     OVERSPEED = "overspeed"  # beyond max_speed by the margin
+    GROUP_STOP = "group_stop"  # another axis of its safety group stopped (safety.group: all)
     RESET = "reset"
 
 
@@ -96,6 +97,9 @@ TRANSITIONS: tuple[Transition, ...] = (
     Transition(Trigger.BUS_FAULT, LIVE, State.SAFE_STOP, Action.TORQUE_OFF),
     Transition(Trigger.INVALID_FLOOD, ANY_BUT_FAULT, State.FAULT, Action.TORQUE_OFF),
     Transition(Trigger.OVERSPEED, ANY_BUT_FAULT, State.FAULT, Action.TORQUE_OFF),
+    # each axis of the group by its own stop mode; one not yet started must not start
+    Transition(Trigger.GROUP_STOP, RUNNING, State.STOPPING, Action.RAMP_DOWN, guard="ramp_mode"),
+    Transition(Trigger.GROUP_STOP, RUNNING | {State.INIT}, State.SAFE_STOP, Action.TORQUE_OFF),
     Transition(
         Trigger.RESET,
         frozenset({State.SAFE_STOP, State.FAULT}),

@@ -1,19 +1,22 @@
-"""``drivectl emulate``: the emulated drive in real time on a CAN bus.
+"""``drivectl emulate``: the emulated drives in real time on a CAN bus.
 
-The drive's frames of sample k (``publish()``) go out every sample period on an
-absolute-deadline timer (t_k = t_0 + k Ts, so no drift accumulates from sleeping);
-between deadlines it receives frames and hands them to the emulated drive with their
-arrival time.  The drive model is the protocol's (``build.make_emulator``).  The
-ground truth goes to a CSV as it comes (``--truth``).
+Each drive's frames of sample k (``publish()``) go out every sample period on an
+absolute-deadline timer (t_k = t_0 + k Ts, so no drift accumulates from sleeping; several
+drives, each at its own Ts, on one clock); between deadlines it receives frames and hands
+each to the drive its id names, with its arrival time.  The drive model is the
+protocol's (``build.make_emulator``).  The ground truth goes to a CSV as it comes
+(``--truth``).
 """
 
 from __future__ import annotations
 
 import csv
+import heapq
 import logging
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
@@ -82,57 +85,96 @@ def run_emulator(
     forever: bool = False,
     stop: threading.Event | None = None,
 ) -> EmulatedDrive:
-    ts = scenario.sample_time_s
-    n_samples = round((duration_s if duration_s is not None else scenario.duration_s) / ts)
-    if forever:
-        n_samples = sys.maxsize  # until stopped; the last plant segment holds
-    stop = stop or threading.Event()
-    length = "until stopped" if forever else f"{n_samples} samples"
-    log.info(
-        "emulating %s on %s: %s node %d, latch %s (input delay %d), Ts %.4g s, %s",
-        scenario.name,
-        transport.name,
-        type(emulator).__name__,
-        emulator.node_id,
-        emulator.latch,
-        emulator.input_delay_samples,
-        ts,
-        length,
+    """One drive (``run_emulators`` with one)."""
+    run_emulators(
+        ((scenario, emulator),),
+        transport,
+        truth_paths=(truth_path,),
+        duration_s=duration_s,
+        forever=forever,
+        stop=stop,
     )
+    return emulator
+
+
+def run_emulators(
+    drives: Sequence[tuple[Scenario, EmulatedDrive]],
+    transport: Transport,
+    *,
+    truth_paths: Sequence[Path | None] | None = None,
+    duration_s: float | None = None,
+    forever: bool = False,
+    stop: threading.Event | None = None,
+) -> None:
+    """Every drive on one bus and one absolute clock: drive i's deadlines are
+    t_0 + k Ts_i; between deadlines the frames received go to the drive their id names."""
+    stop = stop or threading.Event()
+    route: dict[int, EmulatedDrive] = {}
+    limits = []
+    for scenario, emulator in drives:
+        ts = scenario.sample_time_s
+        n = round((duration_s if duration_s is not None else scenario.duration_s) / ts)
+        limits.append(sys.maxsize if forever else n)  # forever: the last plant segment holds
+        route.update((can_id, emulator) for can_id in emulator.receive_ids)
+        log.info(
+            "emulating %s on %s: %s node %d, latch %s (input delay %d), Ts %.4g s, %s",
+            scenario.name,
+            transport.name,
+            type(emulator).__name__,
+            emulator.node_id,
+            emulator.latch,
+            emulator.input_delay_samples,
+            ts,
+            "until stopped" if forever else f"{n} samples",
+        )
+    paths = list(truth_paths) if truth_paths is not None else [None] * len(drives)
+    truths = [TruthWriter(path) if path is not None else None for path in paths]
     monotonic = time.monotonic
+    overruns = [0] * len(drives)
+    # each drive's next deadline: (seconds since t_0, drive, k)
+    deadlines = [(sc.sample_time_s, i, 0) for i, (sc, _) in enumerate(drives) if limits[i] > 0]
+    heapq.heapify(deadlines)
     t0 = monotonic()
-    overruns = 0
-    truth = TruthWriter(truth_path) if truth_path is not None else None
     try:
-        _publish(transport, emulator)
-        k = -1
-        while (k := k + 1) < n_samples:
-            deadline = t0 + (k + 1) * ts
-            while not stop.is_set():
-                remaining = deadline - monotonic()
-                if remaining <= 0.0:
-                    break
+        for _, emulator in drives:
+            _publish(transport, emulator)
+        while deadlines and not stop.is_set():
+            due_s, i, k = deadlines[0]
+            deadline = t0 + due_s
+            remaining = deadline - monotonic()
+            if remaining > 0.0:
                 frame = transport.recv(remaining)
                 if frame is not None and not frame.is_error:
-                    emulator.on_frame(frame.can_id, frame.data, monotonic() - t0, frame.is_remote)
-            if stop.is_set():
-                break
+                    target = route.get(frame.can_id)
+                    if target is not None:
+                        t = monotonic() - t0
+                        target.on_frame(frame.can_id, frame.data, t, frame.is_remote)
+                continue
+            heapq.heappop(deadlines)
+            scenario, emulator = drives[i]
+            ts = scenario.sample_time_s
             if monotonic() - deadline > ts:
-                overruns += 1
+                overruns[i] += 1
             row = emulator.advance()
-            if truth is not None:
-                truth.add(row)
+            writer = truths[i]
+            if writer is not None:
+                writer.add(row)
             _publish(transport, emulator)
+            if k + 1 < limits[i]:
+                heapq.heappush(deadlines, ((k + 2) * ts, i, k + 1))
     finally:
-        if truth is not None:
-            truth.close()
-    log.info(
-        "emulation ended after %d samples: %d late deadlines, %d commands rejected, watchdog %s",
-        emulator.k,
-        overruns,
-        emulator.commands_rejected,
-        "tripped" if emulator.tripped else "ok",
-    )
-    if truth is not None:
-        log.info("ground truth: %d rows in %s", truth.rows, truth.path)
-    return emulator
+        for writer in truths:
+            if writer is not None:
+                writer.close()
+    for (scenario, emulator), late, writer in zip(drives, overruns, truths, strict=True):
+        log.info(
+            "emulation of %s ended after %d samples: %d late deadlines, %d commands rejected, "
+            "watchdog %s",
+            scenario.name,
+            emulator.k,
+            late,
+            emulator.commands_rejected,
+            "tripped" if emulator.tripped else "ok",
+        )
+        if writer is not None:
+            log.info("ground truth: %d rows in %s", writer.rows, writer.path)

@@ -48,6 +48,23 @@ from drivectl.service.reference_source import ReferenceSource
 from drivectl.service.safety import TORQUE_OFF_STATES, Safety, Transitioned
 
 STOPPED_STATES = TORQUE_OFF_STATES
+# an axis stops when it leaves the states it may start or run in (for the stop ramp,
+# SAFE_STOP or FAULT), or when a stopped one faults; not when its ramp ends
+_S = State
+STOP_TRANSITIONS = frozenset(
+    {
+        (_S.INIT, _S.SAFE_STOP),
+        (_S.INIT, _S.FAULT),
+        (_S.ADAPTIVE, _S.STOPPING),
+        (_S.ADAPTIVE, _S.SAFE_STOP),
+        (_S.ADAPTIVE, _S.FAULT),
+        (_S.FALLBACK, _S.STOPPING),
+        (_S.FALLBACK, _S.SAFE_STOP),
+        (_S.FALLBACK, _S.FAULT),
+        (_S.STOPPING, _S.FAULT),
+        (_S.SAFE_STOP, _S.FAULT),
+    }
+)
 PERIOD_TOLERANCE = 0.1  # the frames' measured period against sample_time
 MOVING_STATES = (State.ADAPTIVE, State.FALLBACK, State.STOPPING)
 
@@ -69,11 +86,14 @@ class Sample(NamedTuple):
 
 class Handled(NamedTuple):
     """What one call did: the frames to send now (in order), the sample it made (a feedback
-    event the loop stepped on) or None, and what is worth a log line."""
+    event the loop stepped on) or None, what is worth a log line, and the transition by
+    which the axis stopped of its own accord in this call (``STOP_TRANSITIONS``), if any:
+    what its safety group hears (``drivectl.service.axes``)."""
 
     frames: list[Frame]
     sample: Sample | None
     notes: list[Note]
+    stopped: Transitioned | None = None
 
 
 _NO_NOTES: list[Note] = []  # shared, never appended to
@@ -90,6 +110,7 @@ class Controller:
         "_read",
         "_status_countdown",
         "_status_every",
+        "_stopped",
         "_torque",
         "drive",
         "host",
@@ -133,6 +154,7 @@ class Controller:
         self._on_setpoint = drive.service.enable == "on_setpoint"
         self._status_every = max(1, round(1.0 / (drive.service.status_rate_hz * self.ts)))
         self._status_countdown = 0
+        self._stopped: Transitioned | None = None
 
     @property
     def running(self) -> bool:
@@ -160,7 +182,7 @@ class Controller:
         else:
             host = self.host.on_frame(can_id, data)
             if host is None:
-                return new_record(Handled, (out, None, _NO_NOTES))
+                return new_record(Handled, (out, None, _NO_NOTES, None))
             if isinstance(host, Rejected):
                 self.safety.on_invalid(now_s, host.frames)
             else:
@@ -259,6 +281,11 @@ class Controller:
         for report in self.safety.reports:
             if isinstance(report, Transitioned):
                 self._notes.append(self._transition_note(report))
+                if (
+                    report.trigger is not Trigger.GROUP_STOP
+                    and (report.before, report.after) in STOP_TRANSITIONS
+                ):
+                    self._stopped = report
                 if report.after in STOPPED_STATES and report.before not in STOPPED_STATES:
                     estop = self._estop_on_fault and report.after is State.FAULT
                     out.extend(
@@ -281,7 +308,9 @@ class Controller:
             self._notes = []
         else:
             notes = _NO_NOTES
-        return new_record(Handled, (out, sample, notes))
+        stopped = self._stopped
+        self._stopped = None
+        return new_record(Handled, (out, sample, notes, stopped))
 
     def _transition_note(self, t: Transitioned) -> Note:
         text = (
@@ -312,6 +341,12 @@ class Controller:
 
     def on_bus_state(self, ok: bool, now_s: float) -> Handled:
         self.safety.on_bus(ok)
+        return self._finish([], None, now_s)
+
+    def group_stop(self, now_s: float) -> Handled:
+        """Another axis of the safety group stopped: this one stops by its own stop mode (its
+        disable frames at once for a torque-off stop; the ramp from its next sample)."""
+        self.safety.group_stop()
         return self._finish([], None, now_s)
 
     def reset(self, now_s: float) -> Handled:
@@ -388,7 +423,7 @@ class Controller:
         return self.protocol.disable(now_s)
 
 
-_IDLE = Handled([], None, [])  # shared, never appended to: nothing happened
+_IDLE = Handled([], None, [], None)  # shared, never appended to: nothing happened
 
 
 def _drive_note(protocol: DriveProtocol, state: DriveState) -> Note:

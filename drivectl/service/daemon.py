@@ -1,11 +1,13 @@
-"""``drivectl run``: the real-time shell around the per-sample controller.
+"""``drivectl run``: the real-time shell around the per-sample controllers of every axis.
 
-Event-driven per frame: receive -> ``Controller.on_frame`` -> send, then,
-in the slack before the next frame, telemetry, the CAN log and the periodic
-status line.  After start-up the garbage collector is frozen and disabled;
-young generations are collected only right after a send, once a second.
-On stop (SIGTERM, SIGINT or the stop event) it sends zero torque with enable
-off twice, a sample apart, flushes and returns 0.
+One process, one socket, one thread on the per-sample path, for every axis of the bus.
+Event-driven per frame: receive -> the axis its id routes to (``Axes``) ->
+``Controller.on_frame`` -> send, then, in the slack before the next frame, telemetry, the
+CAN log and the periodic status lines.  A frame waits at most for the frames queued ahead
+of it (``tools/bench_axes.py`` measures that bound).  After start-up the garbage collector
+is frozen and disabled; young generations are collected only right after a send, once a
+second.  On stop (SIGTERM, SIGINT or the stop event) it sends every axis's zero torque with
+the drive disabled twice, a sample apart, flushes and returns 0.
 """
 
 from __future__ import annotations
@@ -19,9 +21,11 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from drivectl import build_kind
-from drivectl.build import make_link
-from drivectl.config import DriveConfig, bounds_note
+from drivectl.build import checked_load, frame_times, make_links
+from drivectl.bus_budget import describe
+from drivectl.config import DriveConfig, MachineConfig, bounds_note
 from drivectl.protocols.base import Frame, Note
+from drivectl.service.axes import Axes, Axis
 from drivectl.service.controller import Controller, Handled
 from drivectl.service.latency import LatencyWindow
 from drivectl.service.reference_source import make_reference
@@ -33,7 +37,7 @@ from drivectl.transport import BusState, CanLog, RxFrame, Transport
 log = logging.getLogger("drivectl.run")
 
 RECV_POLL_S = 0.02  # longest wait before the stop flag is looked at again
-MAX_DRAIN = 16  # frames handled back to back before the timeouts are looked at
+MAX_DRAIN = 16  # frames handled back to back before the timeouts are looked at (per axis)
 GC_EVERY_S = 1.0
 
 
@@ -42,73 +46,77 @@ class RunStats:
     frames_received: int = 0
     samples: int = 0
     frames_sent: int = 0
+    unrouted: int = 0  # frames no axis takes (none pass the kernel filter)
+    busy_s: float = 0.0  # the frames' time on the bus (worst-case stuffing), seen and sent
     # the last hour's status lines at the default log_interval (bounded: a daemon runs for months)
     latency_reports: deque[tuple[int, float, float, float]] = field(
         default_factory=lambda: deque(maxlen=720)
     )
 
 
+class AxisRun:
+    """What the daemon keeps of one axis: its controller's latency, samples and telemetry."""
+
+    __slots__ = ("axis", "controller", "drive", "latency", "prefix", "samples", "telemetry", "ts")
+
+    def __init__(self, axis: Axis, prefix: str) -> None:
+        self.axis = axis
+        self.controller: Controller = axis.controller
+        self.drive: DriveConfig = axis.drive
+        self.ts = axis.drive.sample_time_s
+        self.latency = LatencyWindow()
+        self.samples = 0
+        self.telemetry: Telemetry | None = None
+        self.prefix = prefix  # "axis NAME: " with several axes, else ""
+
+
 class Daemon:
     def __init__(
         self,
-        drive: DriveConfig,
+        config: MachineConfig | DriveConfig,
         transport: Transport | None = None,
         stop: threading.Event | None = None,
         notifier: Notifier | None = None,
     ) -> None:
-        self.drive = drive
-        self.protocol, self.host = make_link(drive)
-        reference = make_reference(
-            drive.service.reference, drive.sample_time_s, drive.control.input_delay_samples
-        )
-        self.controller = Controller(drive, self.protocol, self.host, reference)
-        self.transport = transport or Transport.open(
-            drive.service.can, list(self.controller.receive_ids)
-        )
+        machine = config if isinstance(config, MachineConfig) else _one_axis(config)
+        self.machine = machine
+        links = make_links(machine)
+        self.expected_load = checked_load(machine, links)  # refuses an over-full bus
+        references = [
+            make_reference(d.service.reference, d.sample_time_s, d.control.input_delay_samples)
+            for d in machine.axes
+        ]
+        self.axes = Axes(machine, links, references)
+        several = len(machine.axes) > 1
+        self.runs = tuple(AxisRun(a, f"axis {a.name}: " if several else "") for a in self.axes.axes)
+        self.transport = transport or Transport.open(machine.bus.can, self.axes.receive_ids)
         self.stop = stop or threading.Event()
         self.stats = RunStats()
-        self.latency = LatencyWindow()
         self.notifier = notifier or Notifier.from_env()
         self._stall_after_s = _test_stall_after()
+        self._cost = frame_times(machine)  # a frame's bus time by its length
+        self._max_drain = MAX_DRAIN * len(self.runs)
+
+    @property
+    def running(self) -> bool:
+        return any(r.controller.running for r in self.runs)
 
     def run(self, duration_s: float | None = None) -> int:
-        svc = self.drive.service
-        ts = self.drive.sample_time_s
-        telemetry = Telemetry(svc.telemetry) if svc.telemetry else None
-        can_log = CanLog(svc.can_log, self.transport.name or "can0") if svc.can_log else None
-        controller = self.controller
+        bus = self.machine.bus
+        for r in self.runs:
+            if r.drive.service.telemetry is not None:
+                r.telemetry = Telemetry(r.drive.service.telemetry)
+        can_log = CanLog(bus.can_log, self.transport.name or "can0") if bus.can_log else None
         transport = self.transport
         stats = self.stats
         monotonic = time.monotonic
-        p = self.protocol
-        log.info(
-            "started: bus %s, %s protocol node %d, receives %s, sends %s, Ts %.4g s, "
-            "estimator %s, input_delay_samples %d, %s",
-            transport.name,
-            p.name,
-            p.node_id,
-            _ids(p.receive_ids),
-            _ids(p.send_ids),
-            ts,
-            self.drive.estimator.kind,
-            self.drive.control.input_delay_samples,
-            build_kind(),
-        )
-        note = bounds_note(self.drive)
-        if note is not None:
-            log.info("%s", note)
-        t_warm = time.perf_counter()
-        taken = warm_up(self.drive)
-        log.info(
-            "warmed up: %d samples of the per-sample path in memory in %.0f ms",
-            taken,
-            (time.perf_counter() - t_warm) * 1e3,
-        )
+        self._log_start()
         gc.collect()
         gc.freeze()
         gc.disable()
         start = monotonic()
-        next_status = start + svc.log_interval_s
+        next_status = start + bus.log_interval_s
+        last_status = start
         last_gc = start
         bus_state = transport.state
         notifier = self.notifier
@@ -117,12 +125,14 @@ class Daemon:
         if notifier.ready("waiting for drive feedback"):
             log.info("sd_notify: READY=1 at monotonic %d us", ready_ns // 1000)
         stall_at = None if self._stall_after_s is None else start + self._stall_after_s
+        runs = self.runs
+        max_drain = self._max_drain
         try:
             while not self.stop.is_set():
                 now = monotonic()
                 if duration_s is not None and now - start >= duration_s:
                     break
-                if watchdog.due(now, stats.samples, controller.running):
+                if watchdog.due(now, stats.samples, self.running):
                     notifier.watchdog()
                 frame = transport.recv(RECV_POLL_S)
                 drained = 0
@@ -132,45 +142,84 @@ class Daemon:
                         while not self.stop.is_set():
                             time.sleep(0.05)
                         return 0
-                    self._handle(frame, start, telemetry, can_log)
+                    self._handle(frame, start, can_log)
                     # what queued meanwhile goes first: the feedback timeout below must not
                     # fire on a slow sample while the next one waits in the socket
                     drained += 1
-                    frame = transport.recv(0.0) if drained < MAX_DRAIN else None
+                    frame = transport.recv(0.0) if drained < max_drain else None
                 now = monotonic()
-                # the protocol's clock (heartbeats, bring-up) and the feedback timeout
-                self._apply(controller.tick(now - start), now + ts, can_log)
-                for request in controller.requests(now - start):  # telemetry reads (RTR)
-                    stats.frames_sent += transport.send_remote(*request, now + ts)
+                for r in runs:
+                    # the protocol's clock (heartbeats, bring-up) and the feedback timeout
+                    ctl = r.controller
+                    self._apply(r, ctl.tick(now - start), now, can_log)
+                    for request in ctl.requests(now - start):  # telemetry reads (RTR)
+                        stats.frames_sent += transport.send_remote(*request, now + r.ts)
                 if transport.state != bus_state:
                     bus_state = transport.state
                     log.warning("bus state: %s", bus_state)
                     ok = bus_state == BusState.ACTIVE
-                    self._apply(controller.on_bus_state(ok, now - start), now + ts, can_log)
-                if telemetry is not None:
-                    telemetry.maybe_flush(now)
+                    for r in runs:
+                        self._apply(r, r.controller.on_bus_state(ok, now - start), now, can_log)
+                for r in runs:
+                    if r.telemetry is not None:
+                        r.telemetry.maybe_flush(now)
                 if now - last_gc >= GC_EVERY_S:
                     gc.collect(1)
                     last_gc = now
                 if now >= next_status:
-                    next_status = now + svc.log_interval_s
-                    self._status_line(now - start)
+                    next_status = now + bus.log_interval_s
+                    self._status_lines(now - last_status)
+                    last_status = now
         finally:
             notifier.stopping()
-            self._shutdown(ts, can_log, start)
-            if telemetry is not None:
-                telemetry.close()
-                log.info("telemetry: %d rows in %s", telemetry.rows_written, telemetry.path)
+            self._shutdown(can_log, start)
+            for r in runs:
+                if r.telemetry is not None:
+                    r.telemetry.close()
+                    log.info(
+                        "%stelemetry: %d rows in %s",
+                        r.prefix,
+                        r.telemetry.rows_written,
+                        r.telemetry.path,
+                    )
             if can_log is not None:
                 can_log.close()
             gc.enable()
             gc.unfreeze()
         return 0
 
-    def _handle(
-        self, frame: RxFrame, start: float, telemetry: Telemetry | None, can_log: CanLog | None
-    ) -> None:
-        """One received frame: the controller, its frames out at once, then the slack."""
+    def _log_start(self) -> None:
+        transport = self.transport
+        for r in self.runs:
+            p = r.controller.protocol
+            log.info(
+                "started: %sbus %s, %s protocol node %d, receives %s, sends %s, Ts %.4g s, "
+                "estimator %s, input_delay_samples %d, %s",
+                r.prefix,
+                transport.name,
+                p.name,
+                p.node_id,
+                _ids(p.receive_ids),
+                _ids(p.send_ids),
+                r.ts,
+                r.drive.estimator.kind,
+                r.drive.control.input_delay_samples,
+                build_kind(),
+            )
+            note = bounds_note(r.drive)
+            if note is not None:
+                log.info("%s%s", r.prefix, note)
+        log.info("expected bus load: %s", describe(self.expected_load))
+        t_warm = time.perf_counter()
+        taken = sum(warm_up(r.drive) for r in self.runs)
+        log.info(
+            "warmed up: %d samples of the per-sample path in memory in %.0f ms",
+            taken,
+            (time.perf_counter() - t_warm) * 1e3,
+        )
+
+    def _handle(self, frame: RxFrame, start: float, can_log: CanLog | None) -> None:
+        """One received frame: its axis's controller, its frames out at once, then the slack."""
         clock = time.perf_counter
         stats = self.stats
         transport = self.transport
@@ -178,82 +227,139 @@ class Daemon:
         stats.frames_received += 1
         if frame.is_error:
             return
-        out, sample, notes = self.controller.on_frame(
-            frame.can_id, frame.data, time.monotonic() - start
-        )
-        deadline = time.monotonic() + self.drive.sample_time_s
+        axis = self.axes.route.get(frame.can_id)
+        if axis is None:
+            stats.unrouted += 1
+            return
+        r = self.runs[axis.index]
+        handled = r.controller.on_frame(frame.can_id, frame.data, time.monotonic() - start)
+        out = handled.frames
+        deadline = time.monotonic() + r.ts
         for can_id, data in out:
             stats.frames_sent += transport.send(can_id, data, deadline)
         latency_us = (clock() - t_rx) * 1e6
         # the slack: everything below is off the receive-to-send path
+        sample = handled.sample
+        cost = self._cost
+        busy = cost[len(frame.data)]
+        for _, data in out:
+            busy += cost[len(data)]
+        stats.busy_s += busy
         if sample is not None:
             stats.samples += 1
-            self.latency.add(latency_us)
-            if telemetry is not None:
-                telemetry.add(sample, latency_us)
+            r.samples += 1
+            r.latency.add(latency_us)
+            if r.telemetry is not None:
+                r.telemetry.add(sample, latency_us)
         if can_log is not None:
             can_log.write(frame.can_id, frame.data, frame.timestamp_s, True)
             for can_id, data in out:
                 can_log.write(can_id, data, time.time(), False)
-        if notes:
-            _log_notes(notes)
-
-    def _apply(self, handled: Handled, deadline: float, can_log: CanLog | None) -> None:
-        """Off the per-sample path (a timeout, the protocol's own clock): send, then log."""
-        self._send(handled.frames, deadline, can_log)
         if handled.notes:
-            _log_notes(handled.notes)
+            _log_notes(handled.notes, r.prefix)
+        if handled.stopped is not None:
+            now = time.monotonic()
+            for other, h in self.axes.group_stop(axis, handled, now - start):
+                self._apply(self.runs[other.index], h, now, can_log)
+
+    def _apply(self, r: AxisRun, handled: Handled, now: float, can_log: CanLog | None) -> None:
+        """Off the per-sample path (a timeout, the protocol's own clock, a group stop): send,
+        log, and stop the axis's group if it stopped."""
+        self._send(handled.frames, now + r.ts, can_log)
+        if handled.notes:
+            _log_notes(handled.notes, r.prefix)
+        if handled.stopped is not None:
+            for other, h in self.axes.group_stop(r.axis, handled, now):
+                self._apply(self.runs[other.index], h, now, can_log)
 
     def _send(self, frames: list[Frame], deadline: float, can_log: CanLog | None) -> None:
+        cost = self._cost
         for can_id, data in frames:
             self.stats.frames_sent += self.transport.send(can_id, data, deadline)
+            self.stats.busy_s += cost[len(data)]
             if can_log is not None:
                 can_log.write(can_id, data, time.time(), False)
 
-    def _status_line(self, elapsed_s: float) -> None:
-        n, p50, p99, peak = self.latency.summary()
-        self.stats.latency_reports.append((n, p50, p99, peak))
-        est = self.controller.loop.estimator
-        rejected = sum(self.protocol.rejected().values()) + sum(self.host.rejected().values())
-        state = "running" if self.controller.running else "waiting for the drive"
-        self.notifier.status(
-            f"{state}, {n / self.drive.service.log_interval_s:.1f} samples/s, "
-            f"bus {self.transport.state}"
-        )
-        readings = self.controller.readings
-        drive = "".join(f", {k} {v:.4g}" for k, v in readings.items())
+    def _status_lines(self, interval_s: float) -> None:
+        """Each axis's status line, the bus's, and systemd's STATUS= for all of them."""
+        rates = []
+        for r in self.runs:
+            n, p50, p99, peak = r.latency.summary()
+            rates.append(n / interval_s)
+            self.stats.latency_reports.append((n, p50, p99, peak))
+            est = r.controller.loop.estimator
+            rejected = sum(r.controller.protocol.rejected().values()) + sum(
+                r.controller.host.rejected().values()
+            )
+            readings = r.controller.readings
+            drive = "".join(f", {k} {v:.4g}" for k, v in readings.items())
+            log.info(
+                "status: %s%s, %s, %d samples (%.1f/s), latency p50 %.0f us p99 %.0f us "
+                "max %.0f us, a %.5f b %.5f d %.5f, rejected frames %d%s",
+                r.prefix,
+                "running" if r.controller.running else "waiting",
+                r.controller.safety.state.name,
+                r.samples,
+                n / interval_s,
+                p50,
+                p99,
+                peak,
+                est.a,
+                est.b,
+                est.d,
+                rejected,
+                drive,
+            )
+        stats = self.stats
+        measured = stats.busy_s / interval_s
+        stats.busy_s = 0.0
+        transport = self.transport
         log.info(
-            "status: %s, %d samples (%.1f/s), latency p50 %.0f us p99 %.0f us max %.0f us, "
-            "a %.5f b %.5f d %.5f, rejected frames %d, send failures %d, bus %s%s",
-            "running" if self.controller.running else "waiting",
-            self.stats.samples,
-            n / self.drive.service.log_interval_s,
-            p50,
-            p99,
-            peak,
-            est.a,
-            est.b,
-            est.d,
-            rejected,
-            self.transport.send_failures,
-            self.transport.state,
-            drive,
+            "status: bus %s %s, load %.1f %% (expected %.1f %%), send failures %d",
+            transport.name,
+            transport.state,
+            measured * 100.0,
+            self.expected_load.share * 100.0,
+            transport.send_failures,
         )
+        self.notifier.status(self._summary(rates))
 
-    def _shutdown(self, ts: float, can_log: CanLog | None, start: float) -> None:
-        """Zero torque and the drive disabled (the protocol's frames), twice a sample apart."""
+    def _summary(self, rates: list[float]) -> str:
+        """systemd's STATUS=: one axis as before; several, each axis's state and rate."""
+        bus = f"bus {self.transport.state}"
+        if len(self.runs) == 1:
+            state = "running" if self.runs[0].controller.running else "waiting for the drive"
+            return f"{state}, {rates[0]:.1f} samples/s, {bus}"
+        running = sum(r.controller.running for r in self.runs)
+        each = ", ".join(
+            f"{r.axis.name} {r.controller.safety.state.name} {rate:.0f}/s"
+            for r, rate in zip(self.runs, rates, strict=True)
+        )
+        return f"{running}/{len(self.runs)} axes running: {each}; {bus}"
+
+    def _shutdown(self, can_log: CanLog | None, start: float) -> None:
+        """Zero torque and the drive disabled (each protocol's frames), twice a sample apart."""
+        ts = max(r.ts for r in self.runs)
         for i in range(2):
             now = time.monotonic()
-            self._send(list(self.controller.stop_frames(now - start)), now + ts, can_log)
+            for r in self.runs:
+                self._send(list(r.controller.stop_frames(now - start)), now + r.ts, can_log)
             if i == 0:
                 time.sleep(ts)
-        log.info("stopped: zero torque, drive disabled (sent twice)")
+        log.info(
+            "stopped: zero torque, drive disabled (sent twice)%s",
+            f" on {len(self.runs)} axes" if len(self.runs) > 1 else "",
+        )
 
 
-def _log_notes(notes: list[Note]) -> None:
-    """One line per note, at its severity."""
+def _one_axis(drive: DriveConfig) -> MachineConfig:
+    return MachineConfig(drive.source, (drive,))
+
+
+def _log_notes(notes: list[Note], prefix: str = "") -> None:
+    """One line per note, at its severity (``prefix``: the axis's, with several)."""
     for note in notes:
-        log.log(note.severity, "%s", note.text)
+        log.log(note.severity, "%s%s", prefix, note.text)
 
 
 def _ids(ids: tuple[int, ...]) -> str:
@@ -268,7 +374,7 @@ def _test_stall_after() -> float | None:
     return None
 
 
-def run_daemon(drive: DriveConfig, duration_s: float | None = None) -> int:
+def run_daemon(config: MachineConfig | DriveConfig, duration_s: float | None = None) -> int:
     """The CLI's entry: SIGTERM and SIGINT set the stop flag."""
     import signal
 
@@ -278,7 +384,7 @@ def run_daemon(drive: DriveConfig, duration_s: float | None = None) -> int:
         log.info("signal %s: stopping", signal.Signals(signum).name)
         stop.set()
 
-    daemon = Daemon(drive, stop=stop)
+    daemon = Daemon(config, stop=stop)
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     try:

@@ -14,10 +14,11 @@ from drivectl.protocols.base import Frame, Rejected
 
 
 class HostLink:
-    __slots__ = ("_codec", "setpoint_id", "status_id")
+    __slots__ = ("_codec", "node_id", "setpoint_id", "status_id")
 
     def __init__(self, codec: DrivectlProfile) -> None:
         self._codec = codec
+        self.node_id = codec.node_id
         self.setpoint_id = codec.setpoint_id
         self.status_id = codec.status_id
 

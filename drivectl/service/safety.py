@@ -48,6 +48,7 @@ class FaultCode(IntEnum):  # ControllerStatus.FaultCode
     SPEED_LIMIT = 8
     STOP_REQUESTED = 9
     DELAY_MISMATCH = 10
+    GROUP_STOP = 11  # another axis of the safety group stopped
 
 
 class Transitioned(NamedTuple):
@@ -225,6 +226,12 @@ class Safety:
 
     def request_stop(self, y: float) -> None:
         self.fire(Trigger.STOP, FaultCode.STOP_REQUESTED, y=y)
+
+    def group_stop(self) -> bool:
+        """Another axis of the safety group stopped: this one stops by its own stop mode
+        (the ramp from its last measured speed), or, not yet started, stays stopped."""
+        y = self.last_velocity_rad_s
+        return self.fire(Trigger.GROUP_STOP, FaultCode.GROUP_STOP, y=0.0 if y is None else y)
 
     # -- the command of each state
 

@@ -43,13 +43,15 @@ def process(args: list[str], log: Path) -> Iterator[subprocess.Popen[str]]:
                 proc.wait(10)
 
 
-def emulate(channel: str, truth: Path, duration: str) -> list[str]:
+def emulate(
+    channel: str, truth: Path, duration: str, scenario: str = SCENARIO, config: str = CONFIG
+) -> list[str]:
     """The emulator process of these tests: the delay-1 lesson on ``channel``."""
     return drivectl(
         "emulate",
-        SCENARIO,
+        scenario,
         "--config",
-        CONFIG,
+        config,
         "--can-interface",
         "socketcan",
         "--can-channel",

@@ -64,7 +64,7 @@ class Wire:
             flags.get("delay", 0),
             0,
         )
-        out, sample, _ = self.frame(0x181, self.drive_side.encode_feedback(fb), t)
+        out, sample, _, _ = self.frame(0x181, self.drive_side.encode_feedback(fb), t)
         if sample is not None:
             self.samples.append(sample)
         return [self.drive_side.decode_command(i, d) for i, d in out if i == 0x201]
@@ -72,7 +72,7 @@ class Wire:
 
 def test_no_torque_before_the_drive_reports_enabled() -> None:
     w = Wire()
-    assert w.ctl.on_frame(0x201, b"\x00" * 8, 0.0) == ([], None, [])  # not ours: nothing
+    assert w.ctl.on_frame(0x201, b"\x00" * 8, 0.0) == ([], None, [], None)  # not ours: nothing
     (cmd,) = w.feed(enabled=False)
     assert cmd is not None and cmd.enable and cmd.torque_nm == 0.0
     assert not w.samples
@@ -152,7 +152,7 @@ def test_a_lost_frame_drops_the_broken_regression() -> None:
 
 def test_bad_frames_send_nothing_and_are_counted() -> None:
     w = Wire()
-    assert w.ctl.on_frame(0x181, b"\x00" * 8, 0.0) == ([], None, [])
+    assert w.ctl.on_frame(0x181, b"\x00" * 8, 0.0) == ([], None, [], None)
     assert w.ctl.protocol.rejected() == {"DriveFeedback.bad_crc": 1}
 
 
@@ -190,14 +190,14 @@ def test_safe_stop_is_left_by_a_reset_once_the_drive_fault_is_gone() -> None:
 def test_feedback_timeout_sends_zero_torque_from_tick_and_recovers_after_reset() -> None:
     w = Wire()
     w.feed(t=0.0)
-    assert w.ctl.tick(0.05) == ([], None, [])  # within 3 periods
-    out, _, notes = w.ctl.tick(0.07)
+    assert w.ctl.tick(0.05) == ([], None, [], None)  # within 3 periods
+    out, _, notes, _ = w.ctl.tick(0.07)
     assert len(out) == 1
     assert [n.severity for n in notes] == [Severity.WARNING]
     cmd = w.drive_side.decode_command(*out[0])
     assert cmd is not None and (cmd.torque_nm, cmd.enable) == (0.0, False)
     assert w.ctl.safety.state is State.SAFE_STOP
-    assert w.ctl.tick(0.09) == ([], None, [])  # once
+    assert w.ctl.tick(0.09) == ([], None, [], None)  # once
     w.ctl.reset(0.10)
     assert w.ctl.safety.state is State.SAFE_STOP  # no fresh feedback yet
     w.feed(t=0.11)

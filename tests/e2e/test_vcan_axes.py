@@ -1,0 +1,89 @@
+"""Two axes from one daemon process on vcan0 (config/two-axes.yaml, nodes 1 and 2) against
+one emulator process playing both (config/scenarios/axes/two-axes.yaml)."""
+
+from __future__ import annotations
+
+import csv
+import signal
+import time
+from pathlib import Path
+
+from drivectl.codec import DrivectlProfile, compile_dbc
+
+from .conftest import ROOT, drivectl
+from .test_vcan import (
+    assert_watchdog_zeroed_the_torque,
+    emulate,
+    process,
+    sniffing,
+    wait_for,
+)
+
+LAYOUTS = compile_dbc((ROOT / "config/drivectl.dbc").read_text())
+CONFIG = "config/two-axes.yaml"
+SCENARIO = "config/scenarios/axes/two-axes.yaml"
+AXES = {"x": 1, "y": 2}
+
+
+def emulate_both(channel: str, truth: Path, duration: str) -> list[str]:
+    """One emulator process for both axes: its truth in truth-x.csv and truth-y.csv."""
+    return emulate(channel, truth, duration, SCENARIO, CONFIG)
+
+
+def truth_of(tmp_path: Path, name: str) -> list[dict[str, str]]:
+    return list(csv.DictReader((tmp_path / f"truth-{name}.csv").open()))
+
+
+def wait_until_both_run(log: Path) -> None:
+    for name in AXES:
+        wait_for(log, f"axis {name}: drive enabled: adaptive loop running")
+
+
+def test_two_axes_track_then_sigterm_leaves_zero_torque_on_both(vcan0: str, tmp_path: Path) -> None:
+    with (
+        sniffing(vcan0, tmp_path / "candump.log"),
+        process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon,
+    ):
+        wait_for(tmp_path / "daemon.txt", "warmed up:")
+        args = emulate_both(vcan0, tmp_path / "truth.csv", "9")
+        with process(args, tmp_path / "emulator.txt") as emulator:
+            wait_until_both_run(tmp_path / "daemon.txt")
+            assert emulator.wait(120) == 0
+        daemon.send_signal(signal.SIGTERM)
+        assert daemon.wait(30) == 0
+    log = (tmp_path / "daemon.txt").read_text()
+    assert "expected bus load: 5.9 % of the bus" in log
+    assert "stopped: zero torque, drive disabled (sent twice) on 2 axes" in log
+    from drivectl.transport import read_can_log
+
+    frames = read_can_log(tmp_path / "candump.log")
+    for name, node in AXES.items():
+        # the reference's 6 rad/s plateau (2 to 8 s of the loop's time): followed
+        rows = truth_of(tmp_path, name)
+        plateau = [abs(float(r["velocity"]) - 6.0) for r in rows if 4.0 <= float(r["time_s"]) < 7.5]
+        mean = sum(plateau) / len(plateau)
+        print(f"axis {name}: plateau mean |speed - reference| {mean:.4f} rad/s")
+        assert mean < 0.5, name
+        # a third process saw each axis's last commands: zero torque, enable off, twice
+        drive = DrivectlProfile(LAYOUTS, node)
+        commands = [
+            drive.decode_command(f.can_id, f.data) for f in frames if f.can_id == drive.command_id
+        ]
+        last = [(c.torque_nm, c.enable) for c in commands[-2:] if c is not None]
+        assert last == [(0.0, False), (0.0, False)], name
+
+
+def test_sigkill_of_the_daemon_trips_both_drive_watchdogs(vcan0: str, tmp_path: Path) -> None:
+    with process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon:
+        wait_for(tmp_path / "daemon.txt", "warmed up:")
+        args = emulate_both(vcan0, tmp_path / "truth.csv", "10")
+        with process(args, tmp_path / "emulator.txt") as emulator:
+            wait_until_both_run(tmp_path / "daemon.txt")
+            time.sleep(4.0)  # the reference is at 6 rad/s: real torque flows on both
+            daemon.send_signal(signal.SIGKILL)
+            assert emulator.wait(120) == 0
+    text = (tmp_path / "emulator.txt").read_text()
+    for name in AXES:
+        assert f"emulation of two-axes/{name} ended after" in text
+        assert_watchdog_zeroed_the_torque(tmp_path / f"truth-{name}.csv", tmp_path / "emulator.txt")
+    assert text.count("watchdog tripped") == 2
