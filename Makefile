@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 PIP    := $(BIN)/python -m pip --disable-pip-version-check -q
 
-.PHONY: demo test test-pure lint bench clean system-deps
+.PHONY: demo test test-pure lint bench bench-axes clean system-deps
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,7 +26,7 @@ $(VENV)/.installed-demo: $(SOURCES) | $(BIN)/python
 
 $(VENV)/.installed-test: $(SOURCES) | $(BIN)/python
 	@if [ "$$DRIVECTL_PURE_PYTHON" = 1 ]; then $(DROP_NATIVE); fi
-	$(PIP) install -e '.[test,plot]'
+	$(PIP) install -e '.[test,plot,bench]'
 	$(MARK_NATIVE)
 	touch $@
 
@@ -61,6 +61,10 @@ bench: $(VENV)/.installed-test
 	$(BIN)/python tools/bench_core.py
 	$(BIN)/python tools/bench_loop.py
 	$(BIN)/python tools/compare_estimators.py
+
+# real time, several minutes, as root (a network namespace): README, "Several axes"
+bench-axes: $(VENV)/.installed-test
+	$(BIN)/python tools/bench_axes.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

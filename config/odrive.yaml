@@ -67,7 +67,7 @@ reference:
   stale_ramp: 20.0             # rad/s^2 ... then ramped to zero at this rate
 
 safety:                        # the supervisor's monitors (README, "The safety supervisor"); defaults
-  # feedback_timeout: 0.06     # s without valid feedback: zero torque, SAFE_STOP (default 3 periods)
+  # feedback_timeout: 0.06     # s without valid feedback: zero torque, SAFE_STOP (default 3 periods, >= 10 ms)
   invalid_frames: 5            # more rejected frames than this ...
   invalid_window: 1.0          # s ... in this window: FAULT
   max_speed: 100.0             # rad/s: a controlled stop beyond this ...

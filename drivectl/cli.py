@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from drivectl import __version__
-from drivectl.errors import DrivectlError, TransportError
+from drivectl.errors import DrivectlError, RealtimeError, TransportError
 from drivectl.protocols.registry import PROTOCOLS
 
 if TYPE_CHECKING:
@@ -196,6 +196,7 @@ def _with_wire(
 def cmd_emulate(args: argparse.Namespace) -> int:
     from drivectl.build import make_emulator
     from drivectl.config import load_scenarios
+    from drivectl.emulator.motor import default_watchdog_s
     from drivectl.emulator.runner import run_emulators
     from drivectl.logs import setup_logging
     from drivectl.sim import pair_axes
@@ -212,9 +213,10 @@ def cmd_emulate(args: argparse.Namespace) -> int:
         bus["channel"] = args.can_channel
     drives = []
     for scenario, drive in pairs:
+        watchdog_s = args.watchdog_timeout or default_watchdog_s(scenario.sample_time_s)
         options: dict[str, object] = {
             "latch": args.latch,
-            "watchdog_samples": max(1, round(args.watchdog_timeout / scenario.sample_time_s)),
+            "watchdog_samples": max(1, round(watchdog_s / scenario.sample_time_s)),
             "start_enabled": args.start_enabled,
         }
         if args.watchdog_feed is not None:
@@ -382,7 +384,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="command latching (default from plant.input_delay_samples)",
     )
     _wire_arguments(emu)
-    emu.add_argument("--watchdog-timeout", type=float, default=0.06, help="s (default %(default)s)")
+    emu.add_argument(
+        "--watchdog-timeout",
+        type=float,
+        help="s without a command before the drive trips (default: 3 periods, at least 0.02)",
+    )
     emu.add_argument(
         "--watchdog-feed",
         choices=("any", "setpoints"),
@@ -400,7 +406,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         code: int = args.func(args)
-    except TransportError as exc:
+    except (TransportError, RealtimeError) as exc:
         print(f"drivectl: {exc}", file=sys.stderr)
         return 1
     except DrivectlError as exc:

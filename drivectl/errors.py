@@ -37,5 +37,9 @@ class TransportError(DrivectlError, OSError):
     """The CAN bus could not be opened, or reported bus-off or error-passive."""
 
 
+class RealtimeError(DrivectlError, OSError):
+    """The kernel refused a real-time setting of the config (scheduler, CPUs, locked memory)."""
+
+
 class SafetyTrip(DrivectlError, RuntimeError):
     """The safety supervisor stopped the loop (a monitor tripped)."""

@@ -10,6 +10,8 @@
    codecs, emulator) on the lesson scenario stretched to 300 s, and the set-up
    time of one run.
 3. SIGTERM to exit of ``drivectl run --emulate`` (a real process), median of 3.
+4. A telemetry row: ``Telemetry.add`` of those samples and the flush that formats and
+   writes them, per row (the rule: it costs less than the sample it records).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import signal
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from collections import Counter
 from pathlib import Path
@@ -33,12 +36,13 @@ from drivectl import build_kind  # noqa: E402
 from drivectl.build import make_emulator, make_host, make_protocol  # noqa: E402
 from drivectl.config import load_drive_config, load_scenario  # noqa: E402
 from drivectl.core.supervisor import State  # noqa: E402
-from drivectl.service.controller import Controller  # noqa: E402
+from drivectl.service.controller import Controller, Sample  # noqa: E402
 from drivectl.service.reference_source import ProfileReference  # noqa: E402
+from drivectl.service.telemetry import Telemetry  # noqa: E402
 from drivectl.sim import simulate  # noqa: E402
 
 
-def per_sample(frames: int) -> tuple[list[int], Counter[str]]:
+def per_sample(frames: int) -> tuple[list[int], Counter[str], list[Sample]]:
     """Time Controller.on_frame in a closed loop with the emulated drive (no bus between):
     the controller sees the feedback of its own commands, so it runs the path it runs in
     service (ADAPTIVE), not a replay it would distrust."""
@@ -55,14 +59,18 @@ def per_sample(frames: int) -> tuple[list[int], Counter[str]]:
     clock = time.perf_counter_ns
     out = [0] * frames
     states: Counter[str] = Counter()
+    samples: list[Sample] = []
     gc.collect()
     gc.disable()
     for k in range(frames):
         t = k * scenario.sample_time_s
         (feedback,) = emulator.publish()
         t0 = clock()
-        sent = ctl.on_frame(feedback[0], feedback[1], t).frames
+        handled = ctl.on_frame(feedback[0], feedback[1], t)
         out[k] = clock() - t0
+        sent = handled.frames
+        if handled.sample is not None:
+            samples.append(handled.sample)
         states[State(ctl.safety.state).name] += 1
         for can_id, data in sent:
             emulator.on_frame(can_id, data, t)
@@ -70,7 +78,18 @@ def per_sample(frames: int) -> tuple[list[int], Counter[str]]:
     gc.enable()
     assert not ctl.protocol.rejected()
     out.sort()
-    return out, states
+    return out, states, samples
+
+
+def telemetry_row_us(samples: list[Sample]) -> float:
+    """Telemetry.add of every sample, then the flush (formatting and writing), per row."""
+    with tempfile.TemporaryDirectory() as tmp:
+        telemetry = Telemetry(Path(tmp) / "telemetry.csv")
+        t0 = time.perf_counter()
+        for sample in samples:
+            telemetry.add(sample, 5.0)
+        telemetry.close()
+        return (time.perf_counter() - t0) / len(samples) * 1e6
 
 
 def sim_rate() -> tuple[float, float, int]:
@@ -117,13 +136,19 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=100_000)
     args = parser.parse_args()
     print(f"drivectl build              {build_kind()}")
-    ns, states = per_sample(args.frames)
+    ns, states, samples = per_sample(args.frames)
     print(f"daemon path per sample       {args.frames} frames (decode -> step -> encode)")
     print("  supervisor states: " + ", ".join(f"{n} {c}" for n, c in states.most_common()))
     p99 = ns[int(0.99 * len(ns))]
     print(
         f"  median {statistics.median(ns) / 1e3:.2f} us   p99 {p99 / 1e3:.2f} us"
         f"   max {ns[-1] / 1e3:.1f} us"
+    )
+    mean_us = sum(ns) / len(ns) / 1e3
+    row_us = telemetry_row_us(samples)
+    print(
+        f"telemetry row                {row_us:.2f} us (add and flush), "
+        f"{row_us / mean_us:.2f} x the mean sample's {mean_us:.2f} us"
     )
     rate, setup, n = sim_rate()
     print(

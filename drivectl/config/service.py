@@ -45,6 +45,12 @@ class SafetyGroup(StrEnum):
     AXIS = "axis"  # this axis stops alone and is stopped by none
 
 
+class Scheduler(StrEnum):
+    OTHER = "other"  # the kernel's default time-sharing policy
+    FIFO = "fifo"  # SCHED_FIFO: runs until it blocks, ahead of every SCHED_OTHER task
+    RR = "rr"  # SCHED_RR: SCHED_FIFO with a time slice among equal priorities
+
+
 class DelayMismatch(StrEnum):
     FALLBACK = "fallback"  # hold FALLBACK until the config is put right
     WARN = "warn"  # log only
@@ -53,7 +59,7 @@ class DelayMismatch(StrEnum):
 CAN_LOG_SUFFIXES = (".log", ".asc", ".blf")
 MAX_BUS_LOAD = 0.8  # can.max_load's default: the share of the bus the periodic frames may take
 # the keys of the bus, not of an axis: at the top of a file with axes:
-BUS_KEYS = ("can", "can_log", "log_interval")
+BUS_KEYS = ("can", "can_log", "log_interval", "realtime")
 SERVICE_KEYS = (
     "can",
     "wire",
@@ -64,6 +70,7 @@ SERVICE_KEYS = (
     "telemetry",
     "can_log",
     "log_interval",
+    "realtime",
     "safety",
 )
 
@@ -74,6 +81,23 @@ class HostConfig:
 
     node_id: int = 1
     dbc: Path = Path("drivectl.dbc")
+
+
+@dataclass(frozen=True, slots=True)
+class RealtimeConfig:
+    """``realtime:``: what the daemon asks of the kernel for its per-sample thread."""
+
+    scheduler: Scheduler = Scheduler.OTHER
+    priority: int = 0  # 1..99 with fifo or rr (default 50)
+    cpus: tuple[int, ...] | None = None  # CPU affinity (None: every CPU)
+    lock_memory: bool = False  # mlockall(MCL_CURRENT | MCL_FUTURE)
+
+    @property
+    def any(self) -> bool:
+        return self.scheduler is not Scheduler.OTHER or self.cpus is not None or self.lock_memory
+
+
+DEFAULT_RT_PRIORITY = 50
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +124,7 @@ class ServiceConfig:
     can_log: Path | None = None
     log_interval_s: float = 5.0
     safety: SafetyConfig = field(default_factory=lambda: SafetyConfig())
+    realtime: RealtimeConfig = field(default_factory=RealtimeConfig)  # the process's
 
 
 def _default_wire() -> WireSettings:
@@ -229,6 +254,36 @@ def parse_service(
             top["log_interval"].number(gt=0.0) if "log_interval" in top else defaults.log_interval_s
         ),
         safety=parse_safety(root),
+        realtime=parse_realtime(top),
+    )
+
+
+def parse_realtime(top: Node) -> RealtimeConfig:
+    if "realtime" not in top:
+        return RealtimeConfig()
+    n = top["realtime"]
+    n.keys(required=(), optional=("scheduler", "priority", "cpus", "lock_memory"))
+    scheduler = (
+        Scheduler(n["scheduler"].choice(tuple(Scheduler))) if "scheduler" in n else Scheduler.OTHER
+    )
+    priority = 0
+    if "priority" in n:
+        if scheduler is Scheduler.OTHER:
+            raise n["priority"].fail("no priority with scheduler other (fifo or rr take one)")
+        priority = n["priority"].integer(ge=1, le=99)
+    elif scheduler is not Scheduler.OTHER:
+        priority = DEFAULT_RT_PRIORITY
+    cpus = None
+    if "cpus" in n:
+        items = n["cpus"].items(min_length=1)
+        cpus = tuple(item.integer(ge=0, le=4095) for item in items)
+        if len(set(cpus)) != len(cpus):
+            raise n["cpus"].fail("a list of distinct CPU numbers")
+    return RealtimeConfig(
+        scheduler,
+        priority,
+        cpus,
+        n["lock_memory"].boolean() if "lock_memory" in n else False,
     )
 
 
@@ -263,7 +318,7 @@ SAFETY_KEYS = (
 class SafetyConfig:
     """Monitor thresholds and reactions (README, "The safety supervisor")."""
 
-    feedback_timeout_s: float | None = None  # None: 3 sample periods
+    feedback_timeout_s: float | None = None  # None: 3 sample periods, at least 10 ms
     invalid_frames: int = 5  # more than this many ...
     invalid_window_s: float = 1.0  # ... in this window: FAULT
     max_speed_rad_s: float = 100.0  # a controlled stop beyond this

@@ -34,7 +34,17 @@ from drivectl.core.zoh import DiscretePlant, discretize
 from drivectl.fast import new_record
 from drivectl.plant import MotorSegment, PlantSchedule, quantize
 
-DEFAULT_WATCHDOG_SAMPLES = 3
+DEFAULT_WATCHDOG_SAMPLES = 3  # the simulator's drive (simulated time: no stalls)
+# a drive on a real bus (drivectl emulate): 3 periods, at least this (README, "Real-time
+# settings": a stock kernel stalls a process for milliseconds now and then)
+WATCHDOG_FLOOR_S = 0.02
+
+
+def default_watchdog_s(sample_time_s: float) -> float:
+    """The command watchdog of ``drivectl emulate``: 3 sample periods, at least 20 ms."""
+    return max(3.0 * sample_time_s, WATCHDOG_FLOOR_S)
+
+
 NOISE_BLOCK = 4096
 
 
@@ -64,6 +74,7 @@ class EmulatedDrive(Protocol):
     k: int
     tripped: bool
     commands_rejected: int
+    commands_missed: int
 
     @property
     def receive_ids(self) -> tuple[int, ...]: ...
@@ -123,6 +134,7 @@ class EmulatedMotor:
         self._queue: deque[float] = deque([0.0] * (self.input_delay_samples - 1))
         self._since_command = 0
         self.commands_rejected = 0
+        self.commands_missed = 0  # samples enabled without a command (late, lost or none)
         self.faults = scenario.faults
         self._fault_rng = np.random.default_rng((scenario.seed if seed is None else seed) + 1)
         self._stuck: float | None = None
@@ -236,6 +248,8 @@ class EmulatedMotor:
     def _latch_for_next_sample(self) -> None:
         if self._received is None:
             self._since_command += 1
+            if self.enabled:
+                self.commands_missed += 1
             if self._since_command >= self.watchdog_samples and self.enabled:
                 self.tripped = True
                 self.enabled = False

@@ -169,11 +169,12 @@ def run_emulators(
     for (scenario, emulator), late, writer in zip(drives, overruns, truths, strict=True):
         log.info(
             "emulation of %s ended after %d samples: %d late deadlines, %d commands rejected, "
-            "watchdog %s",
+            "%d samples without a command, watchdog %s",
             scenario.name,
             emulator.k,
             late,
             emulator.commands_rejected,
+            emulator.commands_missed,
             "tripped" if emulator.tripped else "ok",
         )
         if writer is not None:

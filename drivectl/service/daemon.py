@@ -28,6 +28,7 @@ from drivectl.protocols.base import Frame, Note
 from drivectl.service.axes import Axes, Axis
 from drivectl.service.controller import Controller, Handled
 from drivectl.service.latency import LatencyWindow
+from drivectl.service.realtime import apply_realtime
 from drivectl.service.reference_source import make_reference
 from drivectl.service.sdnotify import Notifier, WatchdogPolicy
 from drivectl.service.telemetry import Telemetry
@@ -51,20 +52,31 @@ class RunStats:
     # the last hour's status lines at the default log_interval (bounded: a daemon runs for months)
     latency_reports: deque[tuple[int, float, float, float]] = field(
         default_factory=lambda: deque(maxlen=720)
-    )
+    )  # (every axis's, in turn)
 
 
 class AxisRun:
     """What the daemon keeps of one axis: its controller's latency, samples and telemetry."""
 
-    __slots__ = ("axis", "controller", "drive", "latency", "prefix", "samples", "telemetry", "ts")
+    __slots__ = (
+        "axis",
+        "controller",
+        "drive",
+        "latency",
+        "prefix",
+        "queued",
+        "samples",
+        "telemetry",
+        "ts",
+    )
 
     def __init__(self, axis: Axis, prefix: str) -> None:
         self.axis = axis
         self.controller: Controller = axis.controller
         self.drive: DriveConfig = axis.drive
         self.ts = axis.drive.sample_time_s
-        self.latency = LatencyWindow()
+        self.latency = LatencyWindow()  # from the frame's recv() to the command's send
+        self.queued = LatencyWindow()  # from the bus's receive timestamp to the send
         self.samples = 0
         self.telemetry: Telemetry | None = None
         self.prefix = prefix  # "axis NAME: " with several axes, else ""
@@ -103,6 +115,8 @@ class Daemon:
 
     def run(self, duration_s: float | None = None) -> int:
         bus = self.machine.bus
+        if bus.realtime.any:  # (before any file is opened: a refusal is one line, exit 1)
+            log.info("real-time: %s", ", ".join(apply_realtime(bus.realtime, self.machine.source)))
         for r in self.runs:
             if r.drive.service.telemetry is not None:
                 r.telemetry = Telemetry(r.drive.service.telemetry)
@@ -238,6 +252,7 @@ class Daemon:
         for can_id, data in out:
             stats.frames_sent += transport.send(can_id, data, deadline)
         latency_us = (clock() - t_rx) * 1e6
+        sent_s = time.time()
         # the slack: everything below is off the receive-to-send path
         sample = handled.sample
         cost = self._cost
@@ -249,6 +264,7 @@ class Daemon:
             stats.samples += 1
             r.samples += 1
             r.latency.add(latency_us)
+            r.queued.add((sent_s - frame.timestamp_s) * 1e6)
             if r.telemetry is not None:
                 r.telemetry.add(sample, latency_us)
         if can_log is not None:
@@ -285,6 +301,7 @@ class Daemon:
         rates = []
         for r in self.runs:
             n, p50, p99, peak = r.latency.summary()
+            _, q50, q99, q_peak = r.queued.summary()
             rates.append(n / interval_s)
             self.stats.latency_reports.append((n, p50, p99, peak))
             est = r.controller.loop.estimator
@@ -295,7 +312,8 @@ class Daemon:
             drive = "".join(f", {k} {v:.4g}" for k, v in readings.items())
             log.info(
                 "status: %s%s, %s, %d samples (%.1f/s), latency p50 %.0f us p99 %.0f us "
-                "max %.0f us, a %.5f b %.5f d %.5f, rejected frames %d%s",
+                "max %.0f us (from the bus's timestamp: p50 %.0f us p99 %.0f us max %.0f us), "
+                "a %.5f b %.5f d %.5f, rejected frames %d%s",
                 r.prefix,
                 "running" if r.controller.running else "waiting",
                 r.controller.safety.state.name,
@@ -304,6 +322,9 @@ class Daemon:
                 p50,
                 p99,
                 peak,
+                q50,
+                q99,
+                q_peak,
                 est.a,
                 est.b,
                 est.d,

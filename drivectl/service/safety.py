@@ -62,6 +62,14 @@ class Transitioned(NamedTuple):
 
 
 TORQUE_OFF_STATES = (State.SAFE_STOP, State.FAULT)
+# the feedback timeout's floor: at kHz rates 3 periods is shorter than the stalls a stock
+# kernel and CPython give a process now and then (README, "Real-time settings")
+FEEDBACK_TIMEOUT_FLOOR_S = 0.01
+
+
+def default_feedback_timeout_s(sample_time_s: float) -> float:
+    """``safety.feedback_timeout``'s default: 3 sample periods, at least 10 ms."""
+    return max(3.0 * sample_time_s, FEEDBACK_TIMEOUT_FLOOR_S)
 
 
 class Safety:
@@ -72,7 +80,7 @@ class Safety:
         self.ts = ts
         self.loop = loop
         self.supervisor = Supervisor()
-        self.timeout_s = cfg.feedback_timeout_s or 3.0 * ts
+        self.timeout_s = cfg.feedback_timeout_s or default_feedback_timeout_s(ts)
 
         def samples(seconds: float) -> int:
             return max(1, round(seconds / ts))

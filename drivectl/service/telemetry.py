@@ -30,13 +30,20 @@ COLUMNS = (
 )
 
 
+# one row: the CSV line the csv module wrote (its \r\n), formatted in one step at flush
+ROW = "%.6f,%.6g,%.6g,%.6g,%.6g,%.6g,%.8g,%.8g,%.8g,%.6g,%d,%d,%d,%d,%d,%.6g,%.1f\r\n"
+
+
 class Telemetry:
+    """A row per sample: ``add`` keeps the numbers (the sample's slack), ``flush`` formats
+    and writes the rows (once a second, off the per-sample path): a row costs about a
+    third of the loop's sample (``tools/bench_loop.py``)."""
+
     def __init__(self, path: Path, flush_every_s: float = 1.0) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         self._file: TextIO = path.open("w", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(COLUMNS)
-        self._rows: list[tuple[object, ...]] = []
+        csv.writer(self._file).writerow(COLUMNS)
+        self._rows: list[tuple[float | int, ...]] = []
         self._flush_every_s = flush_every_s
         self._last_flush_s = -math.inf
         self.rows_written = 0
@@ -46,23 +53,23 @@ class Telemetry:
         r = sample.result
         self._rows.append(
             (
-                f"{sample.time_s:.6f}",
-                f"{sample.reference:.6g}",
-                f"{sample.velocity_measured:.6g}",
-                f"{r.reference_model:.6g}",
-                f"{sample.command:.6g}",
-                f"{r.applied:.6g}",
-                f"{r.a_hat:.8g}",
-                f"{r.b_hat:.8g}",
-                f"{r.d_hat:.8g}",
-                f"{r.prediction_error:.6g}",
-                int(r.saturated),
-                int(r.adapted),
+                sample.time_s,
+                sample.reference,
+                sample.velocity_measured,
+                r.reference_model,
+                sample.command,
+                r.applied,
+                r.a_hat,
+                r.b_hat,
+                r.d_hat,
+                r.prediction_error,
+                r.saturated,
+                r.adapted,
                 sample.state,
                 sample.fault_code,
                 sample.monitors,
-                f"{sample.excitation:.6g}",
-                f"{latency_us:.1f}",
+                sample.excitation,
+                latency_us,
             )
         )
 
@@ -71,9 +78,10 @@ class Telemetry:
             self.flush(now_s)
 
     def flush(self, now_s: float = 0.0) -> None:
-        self._writer.writerows(self._rows)
-        self.rows_written += len(self._rows)
-        self._rows.clear()
+        rows = self._rows
+        self._file.write("".join([ROW % row for row in rows]))
+        self.rows_written += len(rows)
+        rows.clear()
         self._file.flush()
         self._last_flush_s = now_s
 

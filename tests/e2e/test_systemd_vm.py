@@ -36,7 +36,7 @@ for u in drivectl drivectl-emulator; do
 done
 """
 
-TEST = """
+TEST = f"""
 set -x
 ip link add dev vcan0 type vcan && ip link set up vcan0
 candump -L vcan0 > /vmio/candump.log &
@@ -59,6 +59,19 @@ systemctl daemon-reload
 systemctl start drivectl
 sleep 20
 systemctl show -p NRestarts drivectl > /vmio/stall.txt
+systemctl stop drivectl
+rm /run/systemd/system/drivectl.service.d/stall.conf
+cp {ROOT}/config/systemd/drivectl.service.d/realtime.conf /etc/systemd/system/drivectl.service.d/
+printf 'realtime: {{scheduler: fifo, priority: 50, cpus: [1], lock_memory: true}}\n' \
+    >> /etc/drivectl/drive.yaml
+systemctl daemon-reload
+systemctl start drivectl
+sleep 4
+systemctl is-active drivectl > /vmio/rt_active.txt
+PID=$(systemctl show -p MainPID --value drivectl)
+cat /proc/$PID/status > /vmio/rt_status.txt
+cat /proc/$PID/stat > /vmio/rt_stat.txt
+systemctl stop drivectl
 journalctl --no-pager -o short-monotonic -u drivectl -u drivectl-emulator > /vmio/journal.txt
 """
 
@@ -108,3 +121,16 @@ def test_units_under_real_systemd() -> None:
     assert "Watchdog timeout" in journal, journal[-3000:]
     restarts = int(files["stall.txt"].strip().split("=", 1)[1])
     assert restarts >= 1, journal[-3000:]
+
+    # the real-time drop-in: SCHED_FIFO 50 and CPU 1 from systemd (the daemon finds them
+    # set and does not ask: the unit's filter would refuse), its memory locked by mlockall
+    assert files["rt_active.txt"].strip() == "active", journal[-3000:]
+    stat = files["rt_stat.txt"].rsplit(")", 1)[1].split()  # the fields after comm
+    rt_priority, policy = int(stat[37]), int(stat[38])  # fields 40 and 41 of proc(5)
+    assert (policy, rt_priority) == (1, 50)  # SCHED_FIFO
+    status = dict(line.split(":", 1) for line in files["rt_status.txt"].splitlines())
+    assert status["Cpus_allowed_list"].strip() == "1"
+    locked_kb = int(status["VmLck"].split()[0])
+    assert locked_kb > 10_000  # the interpreter, numpy and the daemon's pages
+    assert "real-time: SCHED_FIFO priority 50 (already set), CPUs 1 (already set), " in journal
+    print(f"under the real-time drop-in: SCHED_FIFO 50, CPU 1, VmLck {locked_kb} kB")
