@@ -72,3 +72,38 @@ def test_the_daemon_unit_is_what_the_brief_asks() -> None:
         assert line in text.splitlines()
     assert re.search(r"^WatchdogSec=\d", text, re.M)
     assert "PrivateNetwork=yes" not in text  # it would hide can0
+
+
+def exposure(unit: Path) -> float:
+    assert ANALYZE is not None
+    proc = subprocess.run(
+        [ANALYZE, "security", "--offline=true", str(unit)], capture_output=True, text=True
+    )
+    found = re.search(r"Overall exposure level for \S+: ([0-9.]+)", proc.stdout)
+    assert found, proc.stdout[-500:] + proc.stderr
+    return float(found.group(1))
+
+
+def test_the_real_time_drop_in_verifies_and_keeps_the_exposure(tmp_path: Path) -> None:
+    """The unit with config/systemd/drivectl.service.d/realtime.conf folded into its
+    [Service] section (what systemd does with a drop-in): still verifies, and its exposure
+    is within 0.3 of the unit's own (the issue's bound; measured: unchanged, 0.9)."""
+    drop_in = (UNITS / "drivectl.service.d/realtime.conf").read_text()
+    settings = [ln for ln in drop_in.splitlines() if ln and ln[0] not in "#["]
+    assert {s.split("=", 1)[0] for s in settings} == {
+        "CPUSchedulingPolicy",
+        "CPUSchedulingPriority",
+        "CPUSchedulingResetOnFork",
+        "CPUAffinity",
+        "LimitMEMLOCK",
+    }
+    unit = installed_copy(tmp_path, "drivectl.service")
+    text = unit.read_text()
+    assert "RestrictRealtime=yes" in text.splitlines()  # kept: systemd sets the policy
+    unit.write_text(text.replace("[Install]", "\n".join(settings) + "\n\n[Install]"))
+    assert ANALYZE is not None
+    proc = subprocess.run([ANALYZE, "verify", str(unit)], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stderr.strip() == "", proc.stderr
+    (tmp_path / "base").mkdir()
+    base = exposure(installed_copy(tmp_path / "base", "drivectl.service"))
+    assert exposure(unit) <= base + 0.3
