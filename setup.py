@@ -36,6 +36,7 @@ NATIVE_MODULES = [
     "drivectl/protocols/base.py",
     "drivectl/protocols/drivectl.py",
     "drivectl/protocols/odrive.py",
+    "drivectl/service/axes.py",
     "drivectl/service/controller.py",
     "drivectl/service/daemon.py",
     "drivectl/service/host.py",

@@ -181,11 +181,13 @@ def simulate_axes(
     # the next instant of every axis: (time, axis, k)
     instants = [(0.0, i, 0) for i in range(n_axes)]
     heapq.heapify(instants)
+    controllers = [a.controller for a in axes.axes]
+    lengths = [sc.samples for sc, _ in pairs]
+    periods = [sc.sample_time_s for sc, _ in pairs]
     try:
         while instants:
             t, i, k = heapq.heappop(instants)
-            scenario = pairs[i][0]
-            ctl = axes.axes[i].controller
+            ctl = controllers[i]
             emulator = emulators[i]
             for can_id, data in emulator.publish():
                 emu_bus.send(can_id, data)
@@ -195,11 +197,15 @@ def simulate_axes(
                 handled = axis.controller.on_frame(frame.can_id, frame.data, t)
                 if handled.sample is not None:
                     last[axis.index] = handled.sample
-                _send(ctl_bus, handled.frames)
-                _group_stop(axes, axis, handled, t, ctl_bus)
+                for can_id, data in handled.frames:
+                    ctl_bus.send(can_id, data)
+                if handled.stopped is not None:
+                    _group_stop(axes, axis, handled, t, ctl_bus)
             handled = ctl.tick(t)
-            _send(ctl_bus, handled.frames)
-            _group_stop(axes, axes.axes[i], handled, t, ctl_bus)
+            for can_id, data in handled.frames:
+                ctl_bus.send(can_id, data)
+            if handled.stopped is not None:
+                _group_stop(axes, axes.axes[i], handled, t, ctl_bus)
             for request in ctl.requests(t):
                 ctl_bus.send_remote(*request)
             # the supervisor's state after sample k, frame or not (a feedback timeout
@@ -209,12 +215,12 @@ def simulate_axes(
                 to_emulator[frame.can_id].on_frame(
                     frame.can_id, frame.data, t + latency_s, frame.is_remote
                 )
-            n_samples = scenario.samples
+            n_samples = lengths[i]
             truth = emulator.advance() if k < n_samples else emulator.now()
             r = references[i].at(k, t)[0]
             records[i].add(k, _row(t, r, truth, last[i], state, fault_code))
             if k < n_samples:
-                heapq.heappush(instants, ((k + 1) * scenario.sample_time_s, i, k + 1))
+                heapq.heappush(instants, ((k + 1) * periods[i], i, k + 1))
             done += 1
             if progress is not None and done % tick == 0:
                 progress(done, total)
@@ -245,15 +251,11 @@ def simulate_axes(
     return tuple(results)
 
 
-def _send(bus: Transport, frames: list[tuple[int, bytes]]) -> None:
-    for can_id, data in frames:
-        bus.send(can_id, data)
-
-
 def _group_stop(axes: Axes, axis: Axis, handled: Handled, t: float, bus: Transport) -> None:
-    if handled.stopped is not None:
-        for _, h in axes.group_stop(axis, handled, t):
-            _send(bus, h.frames)
+    """``axis`` stopped in ``handled``: the frames of its group's stops go out."""
+    for _, h in axes.group_stop(axis, handled, t):
+        for can_id, data in h.frames:
+            bus.send(can_id, data)
 
 
 _NO_SAMPLE = (math.nan,) * 11  # the controller's 11 columns of a row

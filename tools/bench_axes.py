@@ -16,14 +16,19 @@ daemon run for ``--seconds`` and the emulator until the daemon is done.  Reporte
 - the daemon's CPU per axis-sample (utime + stime over the run's middle, /proc/PID/stat);
 - the emulator's late deadlines (a deadline met more than a period late), so that a slow
   emulator is not blamed on the daemon;
-- stops: supervisor transitions into SAFE_STOP or FAULT.
+- the first stop: the axis that went to SAFE_STOP or FAULT of its own accord, why and
+  when (with ``safety.group: all`` every other axis follows it).
 
-With ``--realtime on`` the daemon's config asks for SCHED_FIFO 50, CPU 1 and mlockall and
-the emulator is pinned to CPU 0 (taskset); ``off``: neither, the kernel places both.
+With ``--realtime on`` the daemon's config asks for SCHED_FIFO 50, CPU 1 and mlockall, and
+the emulator runs on CPU 0 at SCHED_FIFO 40 (chrt, taskset); ``off``: neither, the kernel
+places both.
 
 The namespace (``ip netns add``, loopback up, a multicast route on it) keeps the
 multicast traffic inside it; both processes run there (``ip netns exec``), and it is
-deleted at the end.  Needs root.  Prints the figures (README, "Several axes"); asserts
+deleted at the end.  Needs root.  The machine's own wake-up latency comes first
+(cyclictest, from Debian's rt-tests, when installed), so that its stalls are not blamed on
+drivectl.  In the bench the daemon's feedback timeout and the drives' watchdogs are 0.5 s:
+one stall of the machine does not end a run.  Prints the figures (README, "Several axes"); asserts
 nothing.
 """
 
@@ -33,6 +38,7 @@ import argparse
 import copy
 import os
 import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -47,6 +53,7 @@ ROOT = Path(__file__).resolve().parents[1]
 GROUP = "239.74.163.2"  # IPv4 multicast group, inside the namespace only
 PORT = 43113
 CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+STALL_ROOM_S = 0.5  # the daemon's feedback timeout and the drives' watchdogs in the bench
 STATUS = re.compile(
     r"status: (?:axis (\S+): )?\S+, (\w+), (\d+) samples \(([\d.]+)/s\), latency p50 (\d+) us "
     r"p99 (\d+) us max (\d+) us \(from the bus's timestamp: p50 (\d+) us p99 (\d+) us "
@@ -82,6 +89,9 @@ def write_inputs(folder: Path, n_axes: int, rate_hz: float, seconds: float, rt: 
         axis.update(name=f"j{i}", sample_time=ts)
         axis["wire"] = {"profile": "drivectl", "dbc": str(ROOT / "config/drivectl.dbc")}
         axis["wire"]["node_id"] = i
+        # one stall of the machine (cyclictest shows them) must not end the measurement:
+        # the timeouts are raised; the stalls show in the maxima
+        axis["safety"]["feedback_timeout"] = STALL_ROOM_S
         axes.append(axis)
         play = {k: lesson[k] for k in ("plant", "reference")}
         plays.append({"name": f"j{i}", "sample_time": ts, **play})
@@ -97,6 +107,29 @@ def write_inputs(folder: Path, n_axes: int, rate_hz: float, seconds: float, rt: 
     return path
 
 
+STOP = re.compile(
+    r"(\d\d):(\d\d):(\d\d),(\d{3}) \w+ drivectl\.run: (?:axis (\S+): )?supervisor: \w+ -> "
+    r"(SAFE_STOP|FAULT) on (\w+)"
+)
+STARTED = re.compile(r"(\d\d):(\d\d):(\d\d),(\d{3}) \w+ drivectl\.run: .*adaptive loop running")
+
+
+def _clock_s(match: re.Match[str]) -> float:
+    h, m, s, ms = (int(match.group(i)) for i in range(1, 5))
+    return h * 3600 + m * 60 + s + ms / 1000
+
+
+def first_stop(text: str) -> str:
+    """The first stop of its own accord (not a group stop), its axis and trigger and when
+    (seconds after the first axis started), or "none"."""
+    started = STARTED.search(text)
+    for stop in STOP.finditer(text):
+        if stop.group(7) != "group_stop" and started is not None:
+            at = _clock_s(stop) - _clock_s(started)
+            return f"{stop.group(5) or 'the axis'}: {stop.group(7)} at {at:.1f} s"
+    return "none"
+
+
 def cpu_s(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) * CLOCK_TICK_S  # utime, stime
@@ -108,7 +141,9 @@ def run_one(ns: str, n_axes: int, rate_hz: float, seconds: float, rt: bool) -> d
         config = write_inputs(folder, n_axes, rate_hz, seconds, rt)
         inside = ["ip", "netns", "exec", ns]
         py = [sys.executable, "-m", "drivectl"]
-        pin = ["taskset", "-c", "0"] if rt else []
+        # real-time on: the emulator, which stands for drives with their own hardware
+        # deadlines, gets CPU 0 and SCHED_FIFO 40 (below the daemon's 50)
+        pin = ["chrt", "-f", "40", "taskset", "-c", "0"] if rt else []
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         d_log, e_log = folder / "daemon.txt", folder / "emulator.txt"
         with d_log.open("w") as d_out, e_log.open("w") as e_out:
@@ -123,6 +158,7 @@ def run_one(ns: str, n_axes: int, rate_hz: float, seconds: float, rt: bool) -> d
             while "warmed up" not in d_log.read_text() and time.monotonic() < deadline:
                 time.sleep(0.05)
             emulate = ["emulate", str(folder / "scenario.yaml"), "--config", str(config)]
+            emulate += ["--watchdog-timeout", str(STALL_ROOM_S)]
             emulator = subprocess.Popen(
                 [*inside, *pin, *py, *emulate, "--forever"],
                 cwd=ROOT,
@@ -154,10 +190,23 @@ def run_one(ns: str, n_axes: int, rate_hz: float, seconds: float, rt: bool) -> d
         "q99": max(int(r[8]) for r in rows),
         "qmax": max(int(r[9]) for r in rows),
         "cpu_us": (c1 - c0) / ((t1 - t0) * n_axes * rate_hz) * 1e6,
-        "stops": len(re.findall(r"-> (SAFE_STOP|FAULT) on", text)),
+        "stops": first_stop(text),
         "states": sorted({r[1] for r in rows}),
         "bus": "CAN FD 1/8 Mbit/s" if bus(n_axes, rate_hz).get("fd") else "1 Mbit/s",
     }
+
+
+def machine_jitter(seconds: float) -> str:
+    """The machine's own wake-up latency (cyclictest: SCHED_FIFO 50 on CPU 1, memory locked,
+    a 1 ms timer), or why it was not measured."""
+    if shutil.which("cyclictest") is None:
+        return "not measured (cyclictest: apt-get install rt-tests)"
+    cmd = ["cyclictest", "-m", "-q", "-p", "50", "-a", "1", "-t", "1", "-i", "1000"]
+    out = subprocess.run([*cmd, "-D", str(int(seconds))], capture_output=True, text=True).stdout
+    found = re.search(r"Min:\s+(\d+) Act:\s+\d+ Avg:\s+(\d+) Max:\s+(\d+)", out)
+    if found is None:
+        return f"not measured: {out.strip()[-200:]}"
+    return f"min {found.group(1)} us, avg {found.group(2)} us, max {found.group(3)} us"
 
 
 def netns_up(name: str) -> None:
@@ -180,6 +229,11 @@ def main() -> None:
         raise SystemExit("bench_axes.py makes a network namespace: run it as root")
     configs = [tuple(float(x) for x in c.split("x")) for c in args.configs.split(",")]
     modes = {"both": (False, True), "on": (True,), "off": (False,)}[args.realtime]
+    print(
+        f"the machine's wake-up latency over {args.seconds:g} s (cyclictest -m -p 50 -a 1 "
+        f"-i 1000): {machine_jitter(args.seconds)}",
+        flush=True,
+    )
     ns = f"drivectl-bench-{os.getpid()}"
     netns_up(ns)
     print(
@@ -188,7 +242,7 @@ def main() -> None:
     )
     print(
         "| axes x rate | bus | real-time | late commands | emulator late | latency p50 / p99 / "
-        "max | from the bus's timestamp p50 / p99 / max | CPU per axis-sample | stops |"
+        "max | from the bus's timestamp p50 / p99 / max | CPU per axis-sample | first stop |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     try:

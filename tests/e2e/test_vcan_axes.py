@@ -8,6 +8,8 @@ import signal
 import time
 from pathlib import Path
 
+import yaml
+
 from drivectl.codec import DrivectlProfile, compile_dbc
 
 from .conftest import ROOT, drivectl
@@ -87,3 +89,58 @@ def test_sigkill_of_the_daemon_trips_both_drive_watchdogs(vcan0: str, tmp_path: 
         assert f"emulation of two-axes/{name} ended after" in text
         assert_watchdog_zeroed_the_torque(tmp_path / f"truth-{name}.csv", tmp_path / "emulator.txt")
     assert text.count("watchdog tripped") == 2
+
+
+def odrive_pair(tmp_path: Path, channel: str) -> Path:
+    """config/odrive-two-axes.yaml on ``channel``, its DBCs by absolute path, and room for the
+    VM's stalls (TCG: 100 ms and more at times) in the feedback and heartbeat timeouts."""
+    doc = yaml.safe_load((ROOT / "config/odrive-two-axes.yaml").read_text())
+    doc["can"]["channel"] = channel
+    for axis in doc["axes"]:
+        axis["wire"]["dbc"] = str(ROOT / "config/odrive-cansimple-0.6.dbc")
+        axis["wire"]["heartbeat_timeout"] = 1.0
+        axis["host"]["dbc"] = str(ROOT / "config/drivectl.dbc")
+        axis["safety"]["feedback_timeout"] = 0.2
+    path = tmp_path / "odrive-two-axes.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def test_the_two_axes_of_an_odrive_run_to_sigterm_and_are_left_idle(
+    vcan0: str, tmp_path: Path
+) -> None:
+    config = odrive_pair(tmp_path, vcan0)
+    scenario = "config/scenarios/axes/odrive-two-axes.yaml"
+    emulator_args = [*emulate(vcan0, tmp_path / "truth.csv", "60", scenario, str(config))]
+    emulator_args += ["--watchdog-timeout", "0.3"]
+    with (
+        sniffing(vcan0, tmp_path / "candump.log"),
+        process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon,
+    ):
+        wait_for(tmp_path / "daemon.txt", "warmed up:")
+        with process(emulator_args, tmp_path / "emulator.txt") as emulator:
+            for name in ("axis0", "axis1"):
+                wait_for(tmp_path / "daemon.txt", f"axis {name}: drive enabled: adaptive loop")
+            time.sleep(8.0)
+            daemon.send_signal(signal.SIGTERM)
+            assert daemon.wait(30) == 0
+            time.sleep(0.5)
+            emulator.send_signal(signal.SIGTERM)
+            emulator.wait(30)
+    log = (tmp_path / "daemon.txt").read_text()
+    lines = [ln for ln in log.splitlines() if "supervisor:" in ln or "drive odrive" in ln]
+    assert not [ln for ln in lines if "-> SAFE_STOP" in ln or "-> FAULT" in ln], "\n".join(lines)
+    from drivectl.transport import read_can_log
+
+    frames = read_can_log(tmp_path / "candump.log")
+    for name, node in (("axis0", 0), ("axis1", 1)):
+        assert f"axis {name}: drive odrive node {node}: CLOSED_LOOP_CONTROL" in log
+        # the last commands to each node: torque 0 (0x0E), then IDLE (0x07, state 1), twice
+        ours = [f for f in frames if f.can_id in (node << 5 | 0x0E, node << 5 | 0x07)]
+        tail = [(f.can_id & 0x1F, bytes(f.data[:4])) for f in ours[-4:]]
+        assert tail == [(0x0E, bytes(4)), (0x07, b"\x01\x00\x00\x00")] * 2, name
+        rows = truth_of(tmp_path, name)
+        plateau = [abs(float(r["velocity"]) - 6.0) for r in rows if 4.0 <= float(r["time_s"]) < 7.5]
+        mean = sum(plateau) / len(plateau)
+        print(f"odrive {name}: plateau mean |speed - reference| {mean:.4f} rad/s")
+        assert mean < 0.5, name
