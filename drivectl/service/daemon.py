@@ -107,6 +107,7 @@ class Daemon:
         self.notifier = notifier or Notifier.from_env()
         self._stall_after_s = _test_stall_after()
         self._cost = frame_times(machine)  # a frame's bus time by its length
+        self._start = 0.0  # monotonic time the loop started (the controllers' time 0)
         self._max_drain = MAX_DRAIN * len(self.runs)
 
     @property
@@ -129,6 +130,7 @@ class Daemon:
         gc.freeze()
         gc.disable()
         start = monotonic()
+        self._start = start
         next_status = start + bus.log_interval_s
         last_status = start
         last_gc = start
@@ -285,7 +287,7 @@ class Daemon:
         if handled.notes:
             _log_notes(handled.notes, r.prefix)
         if handled.stopped is not None:
-            for other, h in self.axes.group_stop(r.axis, handled, now):
+            for other, h in self.axes.group_stop(r.axis, handled, now - self._start):
                 self._apply(self.runs[other.index], h, now, can_log)
 
     def _send(self, frames: list[Frame], deadline: float, can_log: CanLog | None) -> None:

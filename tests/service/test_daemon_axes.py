@@ -17,7 +17,7 @@ import pytest
 from drivectl.build import make_emulator
 from drivectl.cli import main
 from drivectl.codec import DrivectlProfile, compile_dbc
-from drivectl.config import MachineConfig, load_config, load_scenarios
+from drivectl.config import FaultSpec, MachineConfig, load_config, load_scenarios
 from drivectl.emulator.runner import run_emulators
 from drivectl.service.daemon import Daemon
 from drivectl.sim import pair_axes
@@ -129,3 +129,51 @@ def test_reset_names_an_axis_or_all_of_them(
     assert err == f"{config}: axes: expected --axis NAME (x, y) or --all, got neither\n"
     assert main(["reset", "--config", str(config), "--axis", "z"]) == 2
     assert "axes: expected an axis named one of x, y, got 'z'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("kind", "trigger"),
+    [
+        ("drive_fault", "drive_fault"),  # seen in a feedback frame: the per-frame path
+        ("stop_publishing", "feedback_lost"),  # seen by the timeout: the loop's tick
+    ],
+)
+def test_a_stop_of_one_axis_stops_its_group_in_the_daemon(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture, kind: str, trigger: str
+) -> None:
+    caplog.set_level(logging.INFO, logger="drivectl")
+    channel = unique_virtual_channel("axes-group")
+    machine = on_virtual_bus(load_config(ROOT / "config/two-axes.yaml"), channel, tmp_path)
+    scenarios = load_scenarios(ROOT / "config/scenarios/axes/two-axes.yaml")
+    fault = FaultSpec(kind, 1.0, 5.0)
+    scenarios = tuple(
+        dataclasses.replace(s, faults=(fault,)) if s.axis == "x" else s for s in scenarios
+    )
+    pairs = pair_axes(scenarios, machine)
+    drives = [(sc, make_emulator(sc, d)) for sc, d in pairs]
+    ids = [i for _, emulator in drives for i in emulator.receive_ids]
+    emu_bus = Transport.virtual(channel, ids)
+    daemon = Daemon(machine)
+    thread = threading.Thread(target=daemon.run, daemon=True)
+    thread.start()
+    truths = [tmp_path / f"truth-{d.name}.csv" for _, d in pairs]
+    try:
+        run_emulators(drives, emu_bus, truth_paths=truths, duration_s=2.5)
+        daemon.stop.set()
+        thread.join(5.0)
+    finally:
+        emu_bus.close()
+        daemon.transport.close()
+    lines = [r.getMessage() for r in caplog.records]
+    assert any(
+        line.startswith(f"axis x: supervisor: ADAPTIVE -> SAFE_STOP on {trigger}") for line in lines
+    ), lines
+    assert f"axis x: group stop: axis x (SAFE_STOP on {trigger}) stops y" in lines
+    assert any(
+        line.startswith("axis y: supervisor: ADAPTIVE -> STOPPING on group_stop") for line in lines
+    )
+    # y ramped to standstill and its drive was disabled well before the run ended
+    with truths[1].open() as f:
+        y = list(csv.DictReader(f))
+    off = [float(r["time_s"]) for r in y if r["enabled"] == "0" and float(r["time_s"]) > 1.0]
+    assert off and off[0] < 2.0, off[:3]
