@@ -58,11 +58,17 @@ def test_emcy_and_heartbeat_by_hand() -> None:
     assert LAYOUTS["Heartbeat"].unpack(b"\x7f") == [0x7F]  # PRE-OPERATIONAL
 
 
+def test_the_most_negative_raw_value_reads_as_not_available() -> None:
+    # drivectl's codec's rule for signed signals (a drive reporting it is rejected)
+    assert LAYOUTS["TPDO1"].unpack(bytes.fromhex("370200000080")) == "non_finite"
+    assert LAYOUTS["RPDO1"].unpack(bytes.fromhex("0f000080")) == "non_finite"
+
+
 @given(
     st.integers(0, 0xFFFF),
-    st.integers(-(2**31), 2**31 - 1),
+    st.integers(-(2**31) + 1, 2**31 - 1),
     st.integers(0, 0xFFFF),
-    st.integers(-(2**15), 2**15 - 1),
+    st.integers(-(2**15) + 1, 2**15 - 1),
 )
 def test_the_compiled_codec_agrees_with_cantools(
     status: int, velocity: int, control: int, torque: int
