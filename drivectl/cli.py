@@ -73,6 +73,11 @@ def cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def _axis_file(path: Path, axis: str, several: bool) -> Path:
+    """An output file of one axis: ``T.csv`` becomes ``T-NAME.csv`` when there are several."""
+    return path.with_name(f"{path.stem}-{axis}{path.suffix}") if several else path
+
+
 def _with_service(drive: DriveConfig, **changes: Any) -> DriveConfig:
     return dataclasses.replace(drive, service=dataclasses.replace(drive.service, **changes))
 
@@ -94,9 +99,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     axes = []
     for drive in machine.axes:
         if args.telemetry:  # one file per axis: each axis has its own rows and sample times
-            path = Path(args.telemetry)
-            if several:
-                path = path.with_name(f"{path.stem}-{drive.name}{path.suffix}")
+            path = _axis_file(Path(args.telemetry), drive.name, several)
             drive = _with_service(drive, telemetry=path)
         if args.can_log:
             drive = _with_service(drive, can_log=Path(args.can_log))
@@ -224,14 +227,7 @@ def cmd_emulate(args: argparse.Namespace) -> int:
         drives.append((scenario, make_emulator(scenario, drive, **options)))
     truth = Path(args.truth) if args.truth else None
     several = len(drives) > 1
-    truths = [
-        None
-        if truth is None
-        else truth.with_name(f"{truth.stem}-{d.name}{truth.suffix}")
-        if several
-        else truth
-        for _, d in pairs
-    ]
+    truths = [None if truth is None else _axis_file(truth, d.name, several) for _, d in pairs]
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:

@@ -276,9 +276,7 @@ class Daemon:
         if handled.notes:
             _log_notes(handled.notes, r.prefix)
         if handled.stopped is not None:
-            now = time.monotonic()
-            for other, h in self.axes.group_stop(axis, handled, now - start):
-                self._apply(self.runs[other.index], h, now, can_log)
+            self._stop_group(r, handled, time.monotonic(), can_log)
 
     def _apply(self, r: AxisRun, handled: Handled, now: float, can_log: CanLog | None) -> None:
         """Off the per-sample path (a timeout, the protocol's own clock, a group stop): send,
@@ -287,8 +285,13 @@ class Daemon:
         if handled.notes:
             _log_notes(handled.notes, r.prefix)
         if handled.stopped is not None:
-            for other, h in self.axes.group_stop(r.axis, handled, now - self._start):
-                self._apply(self.runs[other.index], h, now, can_log)
+            self._stop_group(r, handled, now, can_log)
+
+    def _stop_group(self, r: AxisRun, handled: Handled, now: float, can_log: CanLog | None) -> None:
+        """``r``'s axis stopped in ``handled``: its safety group's stops go out and are said
+        (the controllers' time is since the loop started)."""
+        for other, h in self.axes.group_stop(r.axis, handled, now - self._start):
+            self._apply(self.runs[other.index], h, now, can_log)
 
     def _send(self, frames: list[Frame], deadline: float, can_log: CanLog | None) -> None:
         cost = self._cost

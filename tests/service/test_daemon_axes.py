@@ -17,7 +17,14 @@ import pytest
 from drivectl.build import make_emulator
 from drivectl.cli import main
 from drivectl.codec import DrivectlProfile, compile_dbc
-from drivectl.config import FaultSpec, MachineConfig, load_config, load_scenarios
+from drivectl.config import (
+    DriveConfig,
+    FaultSpec,
+    MachineConfig,
+    Scenario,
+    load_config,
+    load_scenarios,
+)
 from drivectl.emulator.runner import run_emulators
 from drivectl.service.daemon import Daemon
 from drivectl.sim import pair_axes
@@ -48,13 +55,14 @@ def on_virtual_bus(machine: MachineConfig, channel: str, tmp_path: Path) -> Mach
     return MachineConfig(machine.source, tuple(axes))
 
 
-def test_two_axes_are_served_from_one_socket_track_and_both_stop(
-    tmp_path: Path, caplog: pytest.LogCaptureFixture
-) -> None:
-    caplog.set_level(logging.INFO, logger="drivectl")
+def run_two_axes(
+    tmp_path: Path, scenarios: tuple[Scenario, ...], duration_s: float
+) -> tuple[Daemon, tuple[tuple[Scenario, DriveConfig], ...], list[Path], list[tuple[int, bytes]]]:
+    """config/two-axes.yaml's daemon in a thread against ``scenarios``' emulated drives on a
+    virtual bus for ``duration_s``; the daemon, the pairs, the truth files and every frame."""
     channel = unique_virtual_channel("axes-test")
     machine = on_virtual_bus(load_config(ROOT / "config/two-axes.yaml"), channel, tmp_path)
-    pairs = pair_axes(load_scenarios(ROOT / "config/scenarios/axes/two-axes.yaml"), machine)
+    pairs = pair_axes(scenarios, machine)
     drives = [(sc, make_emulator(sc, d)) for sc, d in pairs]
     sniffer = can.Bus(interface="virtual", channel=channel)
     ids = [i for _, emulator in drives for i in emulator.receive_ids]
@@ -64,7 +72,7 @@ def test_two_axes_are_served_from_one_socket_track_and_both_stop(
     thread.start()
     truths = [tmp_path / f"truth-{d.name}.csv" for _, d in pairs]
     try:
-        run_emulators(drives, emu_bus, truth_paths=truths, duration_s=3.0)
+        run_emulators(drives, emu_bus, truth_paths=truths, duration_s=duration_s)
         time.sleep(0.1)
         daemon.stop.set()
         thread.join(5.0)
@@ -76,6 +84,15 @@ def test_two_axes_are_served_from_one_socket_track_and_both_stop(
         sniffer.shutdown()
         emu_bus.close()
         daemon.transport.close()
+    return daemon, pairs, truths, seen
+
+
+def test_two_axes_are_served_from_one_socket_track_and_both_stop(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    caplog.set_level(logging.INFO, logger="drivectl")
+    scenarios = load_scenarios(ROOT / "config/scenarios/axes/two-axes.yaml")
+    daemon, pairs, truths, seen = run_two_axes(tmp_path, scenarios, 3.0)
 
     assert len(daemon.axes) == 2 and daemon.stats.unrouted == 0
     for (_, drive), truth_path in zip(pairs, truths, strict=True):
@@ -142,28 +159,12 @@ def test_a_stop_of_one_axis_stops_its_group_in_the_daemon(
     tmp_path: Path, caplog: pytest.LogCaptureFixture, kind: str, trigger: str
 ) -> None:
     caplog.set_level(logging.INFO, logger="drivectl")
-    channel = unique_virtual_channel("axes-group")
-    machine = on_virtual_bus(load_config(ROOT / "config/two-axes.yaml"), channel, tmp_path)
     scenarios = load_scenarios(ROOT / "config/scenarios/axes/two-axes.yaml")
     fault = FaultSpec(kind, 1.0, 5.0)
     scenarios = tuple(
         dataclasses.replace(s, faults=(fault,)) if s.axis == "x" else s for s in scenarios
     )
-    pairs = pair_axes(scenarios, machine)
-    drives = [(sc, make_emulator(sc, d)) for sc, d in pairs]
-    ids = [i for _, emulator in drives for i in emulator.receive_ids]
-    emu_bus = Transport.virtual(channel, ids)
-    daemon = Daemon(machine)
-    thread = threading.Thread(target=daemon.run, daemon=True)
-    thread.start()
-    truths = [tmp_path / f"truth-{d.name}.csv" for _, d in pairs]
-    try:
-        run_emulators(drives, emu_bus, truth_paths=truths, duration_s=2.5)
-        daemon.stop.set()
-        thread.join(5.0)
-    finally:
-        emu_bus.close()
-        daemon.transport.close()
+    _, _, truths, _ = run_two_axes(tmp_path, scenarios, 2.5)
     lines = [r.getMessage() for r in caplog.records]
     assert any(
         line.startswith(f"axis x: supervisor: ADAPTIVE -> SAFE_STOP on {trigger}") for line in lines
