@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from drivectl import __version__
-from drivectl.errors import DrivectlError, RealtimeError, TransportError
+from drivectl.errors import BringUpError, DrivectlError, RealtimeError, TransportError
 from drivectl.protocols.registry import PROTOCOLS
 
 if TYPE_CHECKING:
@@ -237,14 +237,20 @@ def cmd_emulate(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGINT, on_signal)
     ids = [i for _, emulator in drives for i in emulator.receive_ids]
     with Transport.open(bus, ids) as transport:
-        run_emulators(
-            drives,
-            transport,
-            truth_paths=truths,
-            duration_s=args.duration,
-            forever=args.forever,
-            stop=stop,
-        )
+        for _, emulator in drives:
+            emulator.attach(bus)  # a CANopen drive's SDO server, on a socket of its own
+        try:
+            run_emulators(
+                drives,
+                transport,
+                truth_paths=truths,
+                duration_s=args.duration,
+                forever=args.forever,
+                stop=stop,
+            )
+        finally:
+            for _, emulator in drives:
+                emulator.detach()
     return 0
 
 
@@ -402,7 +408,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         code: int = args.func(args)
-    except (TransportError, RealtimeError) as exc:
+    except (TransportError, RealtimeError, BringUpError) as exc:
         print(f"drivectl: {exc}", file=sys.stderr)
         return 1
     except DrivectlError as exc:

@@ -43,3 +43,8 @@ class RealtimeError(DrivectlError, OSError):
 
 class SafetyTrip(DrivectlError, RuntimeError):
     """The safety supervisor stopped the loop (a monitor tripped)."""
+
+
+class BringUpError(DrivectlError, RuntimeError):
+    """A drive's configuration before the loop failed: one line naming the object, what was
+    expected and what came back (an SDO abort by name)."""

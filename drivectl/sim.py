@@ -171,6 +171,7 @@ def simulate_axes(
     channel = unique_virtual_channel()
     ctl_bus = Transport.virtual(channel, list(axes.receive_ids))
     emu_bus = Transport.virtual(channel, list(to_emulator))
+    _bring_up(channel, axes, emulators, ctl_bus, emu_bus, to_emulator)
     paths = list(csv_paths) if csv_paths is not None else [None] * n_axes
     records = [RunRecord(sc, keep, path) for (sc, _), path in zip(pairs, paths, strict=True)]
     last: list[Sample | None] = [None] * n_axes
@@ -189,6 +190,17 @@ def simulate_axes(
             t, i, k = heapq.heappop(instants)
             ctl = controllers[i]
             emulator = emulators[i]
+            if emulator.sync_id is not None:
+                # the controller clocks this drive (CANopen's SYNC): the SYNC reaches it
+                # first, then it sends the sample and what its own clock has due
+                for can_id, data in ctl.cycle(t):
+                    ctl_bus.send(can_id, data)
+                while (frame := emu_bus.recv(0.0)) is not None:
+                    to_emulator[frame.can_id].on_frame(
+                        frame.can_id, frame.data, t + latency_s, frame.is_remote
+                    )
+                for can_id, data in emulator.on_clock(t):
+                    emu_bus.send(can_id, data)
             for can_id, data in emulator.publish():
                 emu_bus.send(can_id, data)
             last[i] = None  # the controller's sample of axis i at t, or none
@@ -249,6 +261,39 @@ def simulate_axes(
             SimResult(scenario, drive, sd, record.columns(), summary, emulator.latch, rejected)
         )
     return tuple(results)
+
+
+def _bring_up(
+    channel: str,
+    axes: Axes,
+    emulators: Sequence[EmulatedDrive],
+    ctl_bus: Transport,
+    emu_bus: Transport,
+    to_emulator: dict[int, EmulatedDrive],
+) -> None:
+    """The protocols' setup before the loop (CANopen's SDO configuration), as the daemon
+    runs it, against the emulated drives' SDO servers on the same virtual channel (in real
+    time: it is not part of the run's time).  Then the frames the drives received (NMT
+    commands) reach them, and what the controller side received is dropped (the daemon
+    drops it too: stale before the loop)."""
+    from drivectl.service.bring_up import BringUp
+
+    protocols = [a.controller.protocol for a in axes.axes]
+    if all(p.setup() is None for p in protocols):
+        return
+    bus = {"interface": "virtual", "channel": channel}
+    with BringUp(bus, protocols) as bring_up:
+        for emulator in emulators:
+            emulator.attach(bus)
+        try:
+            bring_up.run_all()
+        finally:
+            for emulator in emulators:
+                emulator.detach()
+    while (frame := emu_bus.recv(0.0)) is not None:
+        to_emulator[frame.can_id].on_frame(frame.can_id, frame.data, 0.0, frame.is_remote)
+    while ctl_bus.recv(0.0) is not None:
+        pass
 
 
 def _group_stop(axes: Axes, axis: Axis, handled: Handled, t: float, bus: Transport) -> None:

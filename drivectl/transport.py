@@ -141,6 +141,24 @@ class CheapCopyVirtualBus(VirtualBus):
             raise can.CanOperationError("Could not send message to one or more recipients")
 
 
+def open_bus(bus_kwargs: Mapping[str, Any], receive_ids: Iterable[int]) -> Any:
+    """A python-can bus with kernel filters for ``receive_ids`` (standard ids): the
+    Transport's, or a second socket on the same channel for a library that reads it
+    itself (canopen's SDO client and server)."""
+    filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in receive_ids]
+    kwargs = dict(bus_kwargs)
+    if kwargs.get("interface") == "virtual":
+        bus_class: Any = CheapCopyVirtualBus
+        kwargs.pop("interface")
+    else:
+        bus_class = can.Bus
+    try:
+        return bus_class(can_filters=filters, **kwargs)
+    except (can.CanError, OSError, ValueError, TypeError, ImportError) as exc:
+        where = ", ".join(f"{k}={v!r}" for k, v in bus_kwargs.items())
+        raise TransportError(f"cannot open CAN bus ({where}): {exc}") from None
+
+
 _virtual_channels = itertools.count()
 
 
@@ -168,18 +186,7 @@ class Transport:
     def open(cls, bus_kwargs: Mapping[str, Any], receive_ids: Iterable[int]) -> Transport:
         """``can.Bus(**bus_kwargs)`` with kernel filters for ``receive_ids`` (standard ids)."""
         receive_ids = tuple(receive_ids)
-        filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in receive_ids]
-        kwargs = dict(bus_kwargs)
-        if kwargs.get("interface") == "virtual":
-            bus_class: Any = CheapCopyVirtualBus
-            kwargs.pop("interface")
-        else:
-            bus_class = can.Bus
-        try:
-            bus = bus_class(can_filters=filters, **kwargs)
-        except (can.CanError, OSError, ValueError, TypeError, ImportError) as exc:
-            where = ", ".join(f"{k}={v!r}" for k, v in bus_kwargs.items())
-            raise TransportError(f"cannot open CAN bus ({where}): {exc}") from None
+        bus = open_bus(bus_kwargs, receive_ids)
         transport = cls(bus, str(bus_kwargs.get("channel", "")), receive_ids)
         transport.fd = bool(bus_kwargs.get("fd"))
         return transport

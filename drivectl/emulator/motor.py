@@ -24,7 +24,8 @@ noise of y_meas[k+1].
 from __future__ import annotations
 
 from collections import deque
-from typing import NamedTuple, Protocol
+from collections.abc import Mapping
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -33,6 +34,7 @@ from drivectl.config import FaultSpec, Scenario
 from drivectl.core.zoh import DiscretePlant, discretize
 from drivectl.fast import new_record
 from drivectl.plant import MotorSegment, PlantSchedule, quantize
+from drivectl.protocols.base import SetupStep
 
 DEFAULT_WATCHDOG_SAMPLES = 3  # the simulator's drive (simulated time: no stalls)
 # a drive on a real bus (drivectl emulate): 3 periods, at least this (README, "Real-time
@@ -91,8 +93,27 @@ class EmulatedDrive(Protocol):
 
     def now(self) -> Truth: ...
 
+    # a drive the master clocks (CANopen's SYNC): its samples are the master's SYNC frames
+    # on ``sync_id`` (None: the drive's own clock), and ``on_clock`` does what runs on its
+    # own clock between them (heartbeats)
+    sync_id: int | None
+
+    def on_clock(self, t_s: float) -> list[tuple[int, bytes]]: ...
+
+    def attach(self, bus_kwargs: Mapping[str, Any]) -> None:
+        """Serve what the drive serves on a bus of its own (CANopen's SDO server)."""
+        ...
+
+    def detach(self) -> None: ...
+
+    def serve(self, step: SetupStep) -> bytes | None:
+        """A protocol's bring-up step (``protocols.base.Setup``) answered without a bus."""
+        ...
+
 
 class EmulatedMotor:
+    sync_id: int | None = None  # samples on the drive's own clock
+
     def __init__(
         self,
         scenario: Scenario,
@@ -140,6 +161,19 @@ class EmulatedMotor:
         self._stuck: float | None = None
         self._now: dict[str, FaultSpec] = {}
         self._update_active()
+
+    def on_clock(self, t_s: float) -> list[tuple[int, bytes]]:
+        """Frames due on the drive's own clock between the master's SYNCs (none here)."""
+        return []
+
+    def attach(self, bus_kwargs: Mapping[str, Any]) -> None:
+        """Nothing served on a bus of its own (a CANopen drive's SDO server is)."""
+
+    def detach(self) -> None:
+        """Undo ``attach``."""
+
+    def serve(self, step: SetupStep) -> bytes | None:
+        raise TypeError(f"{type(self).__name__} has no bring-up to answer ({step!r})")
 
     # -- faults
 

@@ -75,6 +75,27 @@ def _publish(transport: Transport, emulator: EmulatedDrive) -> None:
         transport.send(can_id, data)
 
 
+def _on_sync(
+    emulator: EmulatedDrive,
+    data: bytes,
+    t: float,
+    transport: Transport,
+    truth: TruthWriter | None,
+    synced: bool,
+) -> None:
+    """A SYNC to a drive the master clocks: the motor integrated from the last SYNC (none
+    before the first: ``synced``), the SYNC handled, the sample sent."""
+    sync_id = emulator.sync_id
+    if sync_id is None:
+        return
+    if synced:
+        row = emulator.advance()
+        if truth is not None:
+            truth.add(row)
+    emulator.on_frame(sync_id, data, t)
+    _publish(transport, emulator)
+
+
 def run_emulator(
     scenario: Scenario,
     transport: Transport,
@@ -131,6 +152,8 @@ def run_emulators(
     truths = [TruthWriter(path) if path is not None else None for path in paths]
     monotonic = time.monotonic
     overruns = [0] * len(drives)
+    index = {id(emulator): i for i, (_, emulator) in enumerate(drives)}
+    synced = [False] * len(drives)  # a drive the master clocks has had its first SYNC
     # each drive's next deadline: (seconds since t_0, drive, k)
     deadlines = [(sc.sample_time_s, i, 0) for i, (sc, _) in enumerate(drives) if limits[i] > 0]
     heapq.heapify(deadlines)
@@ -148,11 +171,22 @@ def run_emulators(
                     target = route.get(frame.can_id)
                     if target is not None:
                         t = monotonic() - t0
-                        target.on_frame(frame.can_id, frame.data, t, frame.is_remote)
+                        if frame.can_id == target.sync_id:
+                            j = index[id(target)]
+                            _on_sync(target, frame.data, t, transport, truths[j], synced[j])
+                            synced[j] = True
+                        else:
+                            target.on_frame(frame.can_id, frame.data, t, frame.is_remote)
                 continue
             heapq.heappop(deadlines)
             scenario, emulator = drives[i]
             ts = scenario.sample_time_s
+            if emulator.sync_id is not None:  # its samples are the SYNCs: its own clock here
+                for can_id, data in emulator.on_clock(due_s):
+                    transport.send(can_id, data)
+                if k + 1 < limits[i]:
+                    heapq.heappush(deadlines, ((k + 2) * ts, i, k + 1))
+                continue
             if monotonic() - deadline > ts:
                 overruns[i] += 1
             row = emulator.advance()

@@ -9,11 +9,20 @@ controller sees samples, drive states, rejections and notes, never a frame's lay
 
 Intents are idempotent: ``enable`` asked every sample while the drive comes up sends the
 bring-up's frames once and then waits for the drive to confirm (a ``DriveState``).
+
+Two more seams for drives that the controller clocks and configures (CANopen's):
+``cycle`` gives the frames that start a sample on the controller's clock (a SYNC), due at
+``cycle_due_s``; ``setup`` gives, before the loop starts, the steps that configure the
+node (SDO reads and writes, NMT commands) as a generator that the shell runs over its own
+channel (``drivectl.service.setup``), sending each step's reply back in.  The checks of
+the replies are the protocol's; a failed check raises ``BringUpError`` with its one line.
 """
 
 from __future__ import annotations
 
+import math
 from collections import Counter
+from collections.abc import Generator
 from enum import IntEnum, StrEnum
 from pathlib import Path
 from typing import NamedTuple, Protocol
@@ -91,6 +100,40 @@ class RemoteRequest(NamedTuple):
     dlc: int
 
 
+class SdoRead(NamedTuple):
+    """Read an object by SDO; the reply is its bytes."""
+
+    od_index: int
+    sub: int
+    what: str  # the object by name, for the failure's line
+
+
+class SdoWrite(NamedTuple):
+    """Write an object by SDO; the reply is None."""
+
+    od_index: int
+    sub: int
+    data: bytes
+    what: str
+
+
+class NmtCommand(NamedTuple):
+    """Send an NMT command to the node; the reply is None."""
+
+    command: int
+    what: str
+
+
+class AwaitNode(NamedTuple):
+    """Wait for the node's boot-up or heartbeat; the reply is the NMT state byte seen
+    (``bytes``), or None if nothing came within ``timeout_s``."""
+
+    timeout_s: float
+
+
+SetupStep = SdoRead | SdoWrite | NmtCommand | AwaitNode
+Setup = Generator[SetupStep, bytes | None, None]
+
 Event = Feedback | DriveState | Rejected | DriveTiming | Note | Reading
 NO_EVENTS: tuple[Event, ...] = ()
 NO_FRAMES: tuple[Frame, ...] = ()
@@ -110,6 +153,21 @@ class WireSettings(Protocol):
 
     @property
     def estop_on_fault(self) -> bool: ...
+
+
+class OwnClock:
+    """The seam's defaults for a drive that sends its samples on its own clock and needs
+    no configuration before the loop (drivectl's profile, ODrive's)."""
+
+    def cycle(self, now_s: float) -> tuple[Frame, ...]:
+        return ()
+
+    @property
+    def cycle_due_s(self) -> float:
+        return math.inf
+
+    def setup(self) -> Setup | None:
+        return None
 
 
 class DriveProtocol(Protocol):
@@ -163,6 +221,20 @@ class DriveProtocol(Protocol):
 
     def rejected(self) -> Counter[str]:
         """Rejected frames so far, keyed ``message.reason``."""
+        ...
+
+    def cycle(self, now_s: float) -> tuple[Frame, ...]:
+        """The frames that start a sample on the controller's clock, due at ``cycle_due_s``
+        (CANopen's SYNC); () for a drive that sends its samples on its own clock."""
+        ...
+
+    @property
+    def cycle_due_s(self) -> float:
+        """When ``cycle`` next has a frame (seconds, the controller's time; inf: never)."""
+        ...
+
+    def setup(self) -> Setup | None:
+        """The node's configuration before the loop starts (``Setup``), or None."""
         ...
 
     def periodic(self) -> tuple[PeriodicFrame, ...]:

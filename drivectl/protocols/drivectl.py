@@ -29,6 +29,7 @@ from drivectl.protocols.base import (
     Event,
     Feedback,
     Frame,
+    OwnClock,
     Rejected,
     RemoteRequest,
 )
@@ -95,7 +96,7 @@ def make(
     return DrivectlProtocol(codec, sample_time_s)
 
 
-class DrivectlProtocol:
+class DrivectlProtocol(OwnClock):
     name = "drivectl"
 
     def __init__(self, codec: DrivectlProfile, sample_time_s: float = 0.02) -> None:

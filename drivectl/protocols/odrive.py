@@ -38,6 +38,7 @@ from drivectl.protocols.base import (
     Feedback,
     Frame,
     Note,
+    OwnClock,
     Reading,
     Rejected,
     RemoteRequest,
@@ -137,7 +138,7 @@ def make(layouts: dict[str, MessageLayout], wire: OdriveWire, sample_time_s: flo
     return Odrive(layouts, wire, sample_time_s)
 
 
-class Odrive:
+class Odrive(OwnClock):
     """One ODrive axis behind the DriveProtocol seam."""
 
     name = "odrive"

@@ -339,6 +339,10 @@ class Controller:
         """The protocol's RTR requests due now (low-rate reads for telemetry: ``readings``)."""
         return self.protocol.requests(now_s)
 
+    def cycle(self, now_s: float) -> tuple[Frame, ...]:
+        """The frames that start a sample on the controller's clock (CANopen's SYNC)."""
+        return self.protocol.cycle(now_s)
+
     def on_bus_state(self, ok: bool, now_s: float) -> Handled:
         self.safety.on_bus(ok)
         return self._finish([], None, now_s)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import gc
 import logging
+import math
 import os
 import threading
 import time
@@ -121,6 +122,7 @@ class Daemon:
         for r in self.runs:
             if r.drive.service.telemetry is not None:
                 r.telemetry = Telemetry(r.drive.service.telemetry)
+        self._bring_up()
         can_log = CanLog(bus.can_log, self.transport.name or "can0") if bus.can_log else None
         transport = self.transport
         stats = self.stats
@@ -143,6 +145,8 @@ class Daemon:
         stall_at = None if self._stall_after_s is None else start + self._stall_after_s
         runs = self.runs
         max_drain = self._max_drain
+        # an axis whose protocol the controller clocks (its first SYNC due since bring-up)
+        clocked = any(math.isfinite(r.controller.protocol.cycle_due_s) for r in runs)
         try:
             while not self.stop.is_set():
                 now = monotonic()
@@ -150,7 +154,10 @@ class Daemon:
                     break
                 if watchdog.due(now, stats.samples, self.running):
                     notifier.watchdog()
-                frame = transport.recv(RECV_POLL_S)
+                wait = RECV_POLL_S
+                if clocked:  # the SYNCs due, and the wait to the next one
+                    wait = self._cycle(now, can_log)
+                frame = transport.recv(wait)
                 drained = 0
                 while frame is not None:
                     if stall_at is not None and now >= stall_at:
@@ -287,6 +294,36 @@ class Daemon:
         if handled.stopped is not None:
             self._stop_group(r, handled, now, can_log)
 
+    def _cycle(self, now: float, can_log: CanLog | None) -> float:
+        """Each clocked axis's frames due now (CANopen's SYNC); the wait to the next one
+        (at most RECV_POLL_S)."""
+        start = self._start
+        due_s = math.inf
+        for r in self.runs:
+            ctl = r.controller
+            frames = ctl.cycle(now - start)
+            if frames:
+                self._send(list(frames), now + r.ts, can_log)
+            due_s = min(due_s, ctl.protocol.cycle_due_s)
+        return max(0.0, min(RECV_POLL_S, start + due_s - time.monotonic()))
+
+    def _bring_up(self) -> None:
+        """The protocols' setup before the loop (CANopen's SDO configuration): a failure is
+        BringUpError, one line, and no torque was sent.  What the loop's socket received
+        meanwhile (boot-up, pre-operational heartbeats) is stale and dropped."""
+        protocols = [r.controller.protocol for r in self.runs]
+        if all(p.setup() is None for p in protocols):
+            return
+        from drivectl.service.bring_up import BringUp
+
+        with BringUp(self.machine.bus.can, protocols) as bring_up:
+            bring_up.run_all()
+        dropped = 0
+        while self.transport.recv(0.0) is not None:
+            dropped += 1
+        if dropped:
+            log.info("bring-up: %d frames received meanwhile dropped (stale)", dropped)
+
     def _stop_group(self, r: AxisRun, handled: Handled, now: float, can_log: CanLog | None) -> None:
         """``r``'s axis stopped in ``handled``: its safety group's stops go out and are said
         (the controllers' time is since the loop started)."""
@@ -370,6 +407,11 @@ class Daemon:
             now = time.monotonic()
             for r in self.runs:
                 self._send(list(r.controller.stop_frames(now - start)), now + r.ts, can_log)
+                # a drive the controller clocks applies them at its next SYNC: sent now
+                ctl = r.controller
+                due = ctl.protocol.cycle_due_s
+                if math.isfinite(due):
+                    self._send(list(ctl.cycle(max(now - start, due))), now + r.ts, can_log)
             if i == 0:
                 time.sleep(ts)
         log.info(

@@ -18,6 +18,7 @@ from drivectl.build import make_emulator, make_link
 from drivectl.config import DriveConfig, PlantConfig, Scenario
 from drivectl.core.reference import Constant, ReferenceProfile, Segment
 from drivectl.plant import MotorSegment
+from drivectl.service.bring_up import run_in_memory
 from drivectl.service.controller import Controller
 from drivectl.service.reference_source import ProfileReference
 
@@ -45,10 +46,13 @@ def warm_up(drive: DriveConfig, samples: int = WARM_UP_SAMPLES) -> int:
     delay = drive.control.input_delay_samples
     controller = Controller(drive, protocol, host, ProfileReference(reference, ts, delay))
     emulator = make_emulator(scenario, drive)
+    run_in_memory(protocol, emulator.serve)  # a CANopen drive's SDO configuration
     taken = 0
     for k in range(samples):
         t = k * ts
-        for can_id, data in emulator.publish():
+        for can_id, data in controller.cycle(t):  # a SYNC, where the controller clocks
+            emulator.on_frame(can_id, data, t)
+        for can_id, data in emulator.on_clock(t) + emulator.publish():
             handled = controller.on_frame(can_id, data, t)
             taken += handled.sample is not None
             for out_id, out in handled.frames:

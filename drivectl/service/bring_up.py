@@ -1,0 +1,169 @@
+"""Runs a protocol's ``setup`` (``protocols.base.Setup``) before the loop: each step over
+canopen's SDO client and NMT master on a socket of its own on the loop's channel.
+
+The steps and the checks of their replies are the protocol's; this module only does the
+I/O and turns a library error into the one line a user reads (the object by name, an
+SDO abort decoded by name).  The socket is closed when the bring-up ends: the loop's path
+(SYNC, PDOs, heartbeats) is the transport's.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from drivectl.errors import BringUpError
+from drivectl.protocols.base import (
+    AwaitNode,
+    DriveProtocol,
+    NmtCommand,
+    SdoRead,
+    SdoWrite,
+    SetupStep,
+)
+from drivectl.protocols.cia402_tables import HEARTBEAT, SDO_RESPONSE, abort_text
+from drivectl.transport import open_bus
+
+log = logging.getLogger("drivectl.run")
+
+
+class BringUp:
+    """canopen's network on its own socket, with a remote node for each protocol that has
+    a setup.  ``open`` before the drives may boot (a boot-up is then seen), ``run`` each,
+    ``close``."""
+
+    def __init__(self, bus_kwargs: Mapping[str, Any], protocols: Sequence[DriveProtocol]) -> None:
+        self.bus_kwargs = dict(bus_kwargs)
+        self.protocols = [p for p in protocols if p.setup() is not None]
+        self._network: Any = None
+        self._nodes: dict[int, Any] = {}
+
+    def __enter__(self) -> BringUp:
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def open(self) -> None:
+        if not self.protocols or self._network is not None:
+            return
+        import canopen
+
+        ids = [i for p in self.protocols for i in (SDO_RESPONSE + p.node_id, HEARTBEAT + p.node_id)]
+        network = canopen.Network(open_bus(self.bus_kwargs, ids))
+        network.connect()
+        self._network = network
+        for p in self.protocols:
+            node = canopen.RemoteNode(p.node_id, canopen.ObjectDictionary())  # type: ignore[no-untyped-call]
+            network.add_node(node)
+            self._nodes[p.node_id] = node
+
+    def close(self) -> None:
+        if self._network is not None:
+            self._network.disconnect()
+            self._network = None
+
+    def run_all(self) -> None:
+        for p in self.protocols:
+            self.run(p)
+
+    def run(self, protocol: DriveProtocol) -> None:
+        """Every step of ``protocol.setup()``; BringUpError on the first that fails."""
+        steps = protocol.setup()
+        if steps is None:
+            return
+        self.open()
+        node = self._nodes[protocol.node_id]
+        timeout = getattr(getattr(protocol, "wire", None), "sdo_timeout_s", 0.5)
+        node.sdo.RESPONSE_TIMEOUT = timeout
+        who = f"{protocol.name} node {protocol.node_id}"
+        started = time.monotonic()
+        count = 0
+        reply: bytes | None = None
+        try:
+            step = steps.send(None)
+            while True:
+                reply = self._step(node, step, who)
+                count += 1
+                step = steps.send(reply)
+        except StopIteration:
+            pass
+        log.info(
+            "%s: configured in %d steps over SDO and NMT (%.0f ms)",
+            who,
+            count,
+            (time.monotonic() - started) * 1e3,
+        )
+
+    def _step(self, node: Any, step: SetupStep, who: str) -> bytes | None:
+        import canopen
+
+        try:
+            if isinstance(step, AwaitNode):
+                return _await_node(node, step.timeout_s, who)
+            if isinstance(step, NmtCommand):
+                node.nmt.send_command(step.command)
+                return None
+            if isinstance(step, SdoRead):
+                return bytes(node.sdo.upload(step.od_index, step.sub))
+            node.sdo.download(step.od_index, step.sub, step.data)
+            return None
+        except canopen.SdoAbortedError as exc:
+            raise aborted(who, step, exc.code) from None
+        except canopen.SdoCommunicationError as exc:
+            raise BringUpError(
+                f"{who}: SDO {_verb(step)}: expected an answer within "
+                f"{node.sdo.RESPONSE_TIMEOUT:g} s, got {exc or 'none'}"
+            ) from None
+
+
+def run_in_memory(protocol: DriveProtocol, serve: Callable[[SetupStep], bytes | None]) -> int:
+    """``protocol.setup()`` answered by ``serve`` (an emulated drive's object dictionary,
+    no bus: the daemon's warm-up, tests); the steps taken."""
+    import canopen
+
+    steps = protocol.setup()
+    if steps is None:
+        return 0
+    who = f"{protocol.name} node {protocol.node_id}"
+    count = 0
+    try:
+        step = steps.send(None)
+        while True:
+            try:
+                reply = serve(step)
+            except canopen.SdoAbortedError as exc:
+                raise aborted(who, step, exc.code) from None
+            count += 1
+            step = steps.send(reply)
+    except StopIteration:
+        return count
+
+
+def aborted(who: str, step: SetupStep, code: int) -> BringUpError:
+    """The line of an SDO transfer the drive aborted, its code by name."""
+    return BringUpError(f"{who}: SDO {_verb(step)}: the drive aborted with {abort_text(code)}")
+
+
+def _verb(step: SetupStep) -> str:
+    if isinstance(step, SdoWrite):
+        return f"write of 0x{step.data[::-1].hex().upper()} to {step.what}"
+    if isinstance(step, SdoRead):
+        return f"read of {step.what}"
+    return type(step).__name__
+
+
+def _await_node(node: Any, timeout_s: float, who: str) -> bytes | None:
+    """The node's boot-up or heartbeat, seen since the network opened or within
+    ``timeout_s``; None if neither came (a drive whose heartbeat is off)."""
+    nmt = node.nmt
+    with nmt.state_update:
+        if nmt.timestamp is None:
+            nmt.state_update.wait(timeout_s)
+        if nmt.timestamp is None:
+            log.info("%s: no boot-up or heartbeat within %g s: asking by SDO", who, timeout_s)
+            return None
+        return bytes([getattr(nmt, "_state", 0) & 0x7F])
