@@ -4,6 +4,7 @@ virtual bus, the emulated ODrive; the fault rows that apply to this protocol."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -93,20 +94,11 @@ ROWS = {
 
 
 @pytest.mark.parametrize("name", list(ROWS))
-def test_odrive_fault_rows(name: str) -> None:
+def test_odrive_fault_rows(name: str, check_fault_row: Callable[..., None]) -> None:
     fault, state, code, within_s = ROWS[name]
     scenario = dataclasses.replace(LESSON, duration_s=12.0, faults=(fault,))
     drive = odrive()
-    c = simulate(scenario, drive).columns
-    assert State(int(c["state"][-1])) is state
-    assert FaultCode(int(c["fault_code"][-1])) is code
-    processed = np.isfinite(c["reference_model"])
-    assert np.all(np.isfinite(c["control"][processed]))
-    assert np.max(np.abs(c["control"][processed])) <= drive.control.torque_limit
-    t, applied = c["time_s"], c["applied_control"]
-    zero = t[(t >= fault.start_s - 1e-9) & (applied == 0.0)]
-    assert zero.size and zero[0] - fault.start_s <= within_s + 1e-9, zero[:1]
-    assert np.all(applied[t >= zero[0] - 1e-9] == 0.0)  # and stays off
+    check_fault_row(simulate(scenario, drive).columns, drive, fault, state, code, within_s)
 
 
 def test_estop_on_fault_sends_the_drives_estop() -> None:
