@@ -175,6 +175,7 @@ class FaultKind(StrEnum):
     BUS_SILENCE = "bus_silence"
     DRIVE_FAULT = "drive_fault"
     STOP_HEARTBEAT = "stop_heartbeat"  # a drive with a heartbeat of its own (odrive) stops it
+    SDO_ABORT = "sdo_abort"  # a CANopen drive aborts the bring-up's write of 0x6060
 
 
 @dataclass(frozen=True, slots=True)

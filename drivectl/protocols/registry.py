@@ -22,6 +22,7 @@ class Entry(NamedTuple):
 PROTOCOLS: dict[str, Entry] = {
     "drivectl": Entry("drivectl.protocols.drivectl", "drivectl.emulator.drive"),
     "odrive": Entry("drivectl.protocols.odrive", "drivectl.emulator.odrive"),
+    "cia402": Entry("drivectl.protocols.cia402", "drivectl.emulator.cia402"),
 }
 
 

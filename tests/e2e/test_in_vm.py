@@ -30,7 +30,8 @@ def test_e2e_suite_in_the_vm() -> None:
     try:
         result = vm.run_in_vm(
             f"{sys.executable} -m pytest -q -p no:cacheprovider tests/e2e/test_vcan.py "
-            "tests/e2e/test_vcan_odrive.py tests/e2e/test_vcan_axes.py",
+            "tests/e2e/test_vcan_odrive.py tests/e2e/test_vcan_axes.py "
+            "tests/e2e/test_vcan_cia402.py",
             timeout_s=900,
             env={"CI": os.environ.get("CI", "")},
         )

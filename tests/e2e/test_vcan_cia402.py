@@ -1,0 +1,152 @@
+"""The daemon and an emulated CiA 402 drive as separate processes on vcan0: bring-up over
+SDO to OPERATION ENABLED, tracking, SIGTERM (torque 0, SWITCHED ON, seen by candump),
+SIGKILL of the daemon (the drive's consumer heartbeat trips: FAULT and an EMCY), an
+injected EMCY (SAFE_STOP before the next SYNC, the error decoded in the log)."""
+
+from __future__ import annotations
+
+import csv
+import signal
+import time
+from pathlib import Path
+
+import yaml
+
+from drivectl.transport import read_can_log
+
+from .conftest import ROOT, drivectl
+from .test_vcan import process, sniffing, wait_for
+
+SCENARIO = "config/scenarios/lesson-delay1.yaml"
+
+
+def cia402_config(tmp_path: Path, channel: str) -> Path:
+    """config/cia402.yaml on ``channel``, its files by absolute path, and room for the VM's
+    stalls (TCG: 100 ms and more at times) in the timeouts of both ends."""
+    doc = yaml.safe_load((ROOT / "config/cia402.yaml").read_text())
+    doc["can"]["channel"] = channel
+    doc["wire"]["dbc"] = str(ROOT / "config/cia402.dbc")
+    doc["wire"]["heartbeat_timeout"] = 1.0
+    doc["wire"]["controller_heartbeat_period"] = 0.1
+    doc["wire"]["consumer_timeout"] = 1.0
+    doc["host"]["dbc"] = str(ROOT / "config/drivectl.dbc")
+    doc["safety"]["feedback_timeout"] = 0.2
+    path = tmp_path / "cia402.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def emulate(config: Path, truth: Path, duration: str, scenario: str = SCENARIO) -> list[str]:
+    return drivectl(
+        "emulate",
+        scenario,
+        "--config",
+        str(config),
+        "--truth",
+        str(truth),
+        "--duration",
+        duration,
+        "--watchdog-timeout",
+        "0.3",
+    )
+
+
+def test_bring_up_tracking_and_sigterm_leaves_the_drive_switched_on(
+    vcan0: str, tmp_path: Path
+) -> None:
+    config = cia402_config(tmp_path, vcan0)
+    truth = tmp_path / "truth.csv"
+    with (
+        sniffing(vcan0, tmp_path / "candump.log"),
+        process(emulate(config, truth, "60"), tmp_path / "emulator.txt") as emulator,
+    ):
+        wait_for(tmp_path / "emulator.txt", "emulating lesson-delay1")  # the drive is up
+        with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
+            wait_for(tmp_path / "daemon.txt", "drive enabled: adaptive loop running")
+            time.sleep(8.0)
+            daemon.send_signal(signal.SIGTERM)
+            assert daemon.wait(30) == 0
+        time.sleep(0.5)
+        emulator.send_signal(signal.SIGTERM)
+        emulator.wait(30)
+    log = (tmp_path / "daemon.txt").read_text()
+    assert "cia402 node 1: configured in 27 steps over SDO and NMT" in log
+    assert "drive cia402 node 1: statusword OPERATION ENABLED" in log
+    lines = [ln for ln in log.splitlines() if "supervisor:" in ln]
+    assert not [ln for ln in lines if "-> SAFE_STOP" in ln or "-> FAULT" in ln], log
+    frames = read_can_log(tmp_path / "candump.log")
+    # the last RPDOs: target torque 0 with disable operation (0x07), twice, each followed
+    # by a SYNC, and the drive's TPDO after them says SWITCHED ON
+    rpdos = [k for k, f in enumerate(frames) if f.can_id == 0x201]
+    assert [bytes(frames[k].data) for k in rpdos[-2:]] == [bytes.fromhex("07000000")] * 2
+    after = frames[rpdos[-1] :]
+    assert any(f.can_id == 0x080 for f in after)
+    tpdo = next(f for f in after if f.can_id == 0x181)
+    assert int.from_bytes(tpdo.data[:2], "little") & 0x6F == 0x23  # SWITCHED ON
+    # it tracked: the reference's 6 rad/s plateau (2 to 8 s of the loop's time)
+    rows = list(csv.DictReader(truth.open()))
+    plateau = [abs(float(r["velocity"]) - 6.0) for r in rows if 4.0 <= float(r["time_s"]) < 7.5]
+    mean = sum(plateau) / len(plateau)
+    print(f"cia402: plateau mean |speed - reference| {mean:.4f} rad/s")
+    assert mean < 0.5
+
+
+def test_sigkill_of_the_daemon_faults_the_drive_by_its_consumer_heartbeat(
+    vcan0: str, tmp_path: Path
+) -> None:
+    config = cia402_config(tmp_path, vcan0)
+    with (
+        sniffing(vcan0, tmp_path / "candump.log"),
+        process(
+            emulate(config, tmp_path / "truth.csv", "60"), tmp_path / "emulator.txt"
+        ) as emulator,
+    ):
+        wait_for(tmp_path / "emulator.txt", "emulating lesson-delay1")
+        with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
+            wait_for(tmp_path / "daemon.txt", "drive enabled: adaptive loop running")
+            time.sleep(3.0)  # real torque flows
+            daemon.send_signal(signal.SIGKILL)
+            wait_for(tmp_path / "emulator.txt", "consumer heartbeat of the master lost")
+        time.sleep(0.5)
+        emulator.send_signal(signal.SIGTERM)
+        emulator.wait(30)
+    text = (tmp_path / "emulator.txt").read_text()
+    assert "(0x6007 = 1): FAULT, torque off, EMCY 0x8130" in text
+    frames = read_can_log(tmp_path / "candump.log")
+    emcy = [bytes(f.data) for f in frames if f.can_id == 0x081]
+    assert bytes.fromhex("3081110000000000") in emcy  # life guard or heartbeat error
+
+
+def test_an_injected_emcy_stops_the_loop_before_the_next_sync(vcan0: str, tmp_path: Path) -> None:
+    config = cia402_config(tmp_path, vcan0)
+    doc = yaml.safe_load((ROOT / SCENARIO).read_text())
+    doc["faults"] = [{"kind": "drive_fault", "start": 5.0, "duration": 0.5}]
+    scenario = tmp_path / "emcy.yaml"
+    scenario.write_text(yaml.safe_dump(doc, sort_keys=False))
+    with (
+        sniffing(vcan0, tmp_path / "candump.log"),
+        process(
+            emulate(config, tmp_path / "truth.csv", "60", str(scenario)),
+            tmp_path / "emulator.txt",
+        ) as emulator,
+    ):
+        wait_for(tmp_path / "emulator.txt", "emulating lesson-delay1")
+        with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
+            wait_for(tmp_path / "daemon.txt", "-> SAFE_STOP on drive_fault")
+            time.sleep(0.5)
+            daemon.send_signal(signal.SIGTERM)
+            assert daemon.wait(30) == 0
+        emulator.send_signal(signal.SIGTERM)
+        emulator.wait(30)
+    log = (tmp_path / "daemon.txt").read_text()
+    assert (
+        "drive cia402 node 1: EMCY 0x2310 continuous over-current, error register 0x03 "
+        "(generic, current)" in log
+    )
+    frames = read_can_log(tmp_path / "candump.log")
+    at = next(k for k, f in enumerate(frames) if f.can_id == 0x081 and f.data[:2] == b"\x10\x23")
+    after = frames[at:]
+    next_sync = next(k for k, f in enumerate(after) if f.can_id == 0x080)
+    assert any(
+        f.can_id == 0x201 and bytes(f.data) == bytes.fromhex("07000000") for f in after[:next_sync]
+    )
