@@ -36,6 +36,7 @@ NATIVE_MODULES = [
     "drivectl/plant.py",
     "drivectl/protocols/base.py",
     "drivectl/protocols/cia402.py",
+    "drivectl/protocols/cia402_wire.py",
     "drivectl/protocols/drivectl.py",
     "drivectl/protocols/odrive.py",
     "drivectl/service/axes.py",

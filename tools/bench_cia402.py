@@ -28,7 +28,8 @@ sys.path.insert(0, str(ROOT))
 from drivectl.build import compiled_dbc  # noqa: E402
 from drivectl.config import load_scenario  # noqa: E402
 from drivectl.emulator.cia402 import Cia402Emulator  # noqa: E402
-from drivectl.protocols.cia402 import Cia402, Cia402Wire  # noqa: E402
+from drivectl.protocols.cia402 import Cia402  # noqa: E402
+from drivectl.protocols.cia402_wire import Cia402Wire  # noqa: E402
 from drivectl.service.bring_up import BringUp  # noqa: E402
 from drivectl.transport import Transport, unique_virtual_channel  # noqa: E402
 

@@ -37,7 +37,6 @@ from drivectl.codec.layout import MessageLayout
 from drivectl.config import Scenario
 from drivectl.emulator.motor import DEFAULT_WATCHDOG_SAMPLES, EmulatedMotor
 from drivectl.protocols.base import AwaitNode, NmtCommand, SdoRead, SetupStep
-from drivectl.protocols.cia402 import Cia402Wire
 from drivectl.protocols.cia402_states import PowerState, drive_transition, statusword
 from drivectl.protocols.cia402_tables import (
     CYCLIC_SYNC_TORQUE,
@@ -55,6 +54,7 @@ from drivectl.protocols.cia402_tables import (
     SYNC,
     unmap,
 )
+from drivectl.protocols.cia402_wire import Cia402Wire
 
 log = logging.getLogger("drivectl.emulate")
 

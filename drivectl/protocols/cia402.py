@@ -8,8 +8,8 @@ over RPDO1's controlword: every RPDO carries the controlword the statusword asks
 (``cia402_states.toward_operation``), each step confirmed by a statusword within
 ``state_timeout``.  The PDO layout is ``config/cia402.dbc``; the ids are node-relative.
 
-Before the loop, ``setup`` configures the node over SDO (the shell runs its steps through
-canopen's SDO client): boot-up or heartbeat, NMT pre-operational, device profile 402,
+Before the loop, ``setup`` configures the node over SDO (the steps and their checks:
+``cia402_setup``; the shell runs them through canopen's SDO client): boot-up or heartbeat, NMT pre-operational, device profile 402,
 cyclic synchronous torque supported (0x6502) and selected (0x6060 = 10, read back from
 0x6061), the rated torque (0x6076), TPDO1 and RPDO1 mapped with their COB-ids and
 transmission type 1, the cycle period (0x1006), the drive's heartbeat (0x1017), its
@@ -28,78 +28,43 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass
-from pathlib import Path
-from typing import NamedTuple
 
 from drivectl.bus_budget import PeriodicFrame
 from drivectl.codec.layout import MessageLayout
-from drivectl.config.schema import Node
-from drivectl.errors import BringUpError, FrameError
+from drivectl.errors import FrameError
 from drivectl.fast import new_record
 from drivectl.protocols.base import (
     NO_EVENTS,
-    AwaitNode,
     DriveState,
     DriveStatus,
     Event,
     Feedback,
     Frame,
-    NmtCommand,
     Note,
     Rejected,
     RemoteRequest,
-    SdoRead,
-    SdoWrite,
     Setup,
     Severity,
 )
-from drivectl.protocols.cia402_states import PowerState, state_of, toward_operation
+from drivectl.protocols.cia402_setup import bring_up
+from drivectl.protocols.cia402_states import PowerState, describe, state_of, toward_operation
 from drivectl.protocols.cia402_tables import (
-    ABORT_CONNECTION,
-    CONSUMER_HEARTBEAT,
-    CST_SUPPORTED,
-    CYCLE_PERIOD,
-    CYCLIC_SYNC_TORQUE,
     DISABLE_VOLTAGE,
-    EMCY,
-    EVERY_SYNC,
     FAULT_RESET,
-    HEARTBEAT,
     MAX_NODE_ID,
-    MODES_DISPLAY,
-    MODES_OF_OPERATION,
-    NMT_PRE_OPERATIONAL,
-    NMT_START,
     NMT_STATES,
     OPERATIONAL,
-    PDO_DISABLED,
-    PRODUCER_HEARTBEAT,
     QUICK_STOP,
-    RATED_TORQUE,
-    RPDO,
-    RPDO_COMM,
-    RPDO_MAP,
-    STATUSWORD,
-    SUPPORTED_MODES,
     SWITCH_ON,
     SYNC,
-    TPDO,
-    TPDO_COMM,
-    TPDO_MAP,
     emcy_text,
-    mapping_entry,
 )
+from drivectl.protocols.cia402_wire import Cia402Wire, node_ids
+from drivectl.protocols.cia402_wire import parse_wire as parse_wire
 
 MESSAGES = ("SYNC", "EMCY", "TPDO1", "RPDO1", "Heartbeat")
 CLOCK_SLACK_S = 1e-9  # a due time this close counts as reached (sums of periods round)
 PERMILLE_MAX = 32767  # (-32768 is the codec's "not available")
-DEVICE_TYPE = (0x1000, 0)
-CONTROLWORD_OBJECT = (0x6040, 0)
-# the objects mapped at bring-up: (index, sub, bits)
-TPDO1_MAP = ((0x6041, 0, 16), (0x606C, 0, 32))  # statusword, velocity actual
-RPDO1_MAP = ((0x6040, 0, 16), (0x6071, 0, 16))  # controlword, target torque
-ABORT_OPTIONS = {0: "no action", 1: "fault", 2: "disable voltage", 3: "quick stop"}
 COMMAND_NAMES = {
     0x00: "disable voltage",
     0x02: "quick stop",
@@ -110,159 +75,9 @@ COMMAND_NAMES = {
 }
 
 
-@dataclass(frozen=True, slots=True)
-class Cia402Wire:
-    """``wire:`` for ``profile: cia402``."""
-
-    node_id: int = 1
-    dbc: Path = Path("cia402.dbc")
-    velocity_unit_rad_s: float = 1e-5  # 0x606C's unit; the emulated drive's by default
-    rated_torque_nm: float | None = None  # when given: checked against the drive's 0x6076
-    heartbeat_period_s: float = 0.1  # the drive's heartbeat (0x1017)
-    heartbeat_timeout_s: float | None = None  # None: 3 heartbeat periods
-    controller_node_id: int = 127  # this controller's heartbeat id is 0x700 + it
-    controller_heartbeat_period_s: float = 0.05
-    consumer_timeout_s: float | None = None  # the drive's 0x1016 time; None: 3 periods
-    abort_connection: int = 1  # 0x6007: what the drive does when it loses us (1: fault)
-    state_timeout_s: float = 1.0  # a controlword step's confirmation by the statusword
-    boot_timeout_s: float = 2.0  # the wait for a boot-up or heartbeat at bring-up
-    sdo_timeout_s: float = 0.5
-    estop_on_fault: bool = False  # FAULT sends quick stop (0x02) instead of 0x07
-    profile: str = "cia402"
-
-    @property
-    def heartbeat_limit_s(self) -> float:
-        if self.heartbeat_timeout_s is not None:
-            return self.heartbeat_timeout_s
-        return 3.0 * self.heartbeat_period_s
-
-    @property
-    def consumer_limit_s(self) -> float:
-        if self.consumer_timeout_s is not None:
-            return self.consumer_timeout_s
-        return 3.0 * self.controller_heartbeat_period_s
-
-
-WIRE_KEYS = (
-    "profile",
-    "node_id",
-    "dbc",
-    "velocity_unit_rad_s",
-    "rated_torque",
-    "heartbeat_period",
-    "heartbeat_timeout",
-    "controller_node_id",
-    "controller_heartbeat_period",
-    "consumer_timeout",
-    "abort_connection",
-    "state_timeout",
-    "boot_timeout",
-    "sdo_timeout",
-    "estop_on_fault",
-)
-
-
-def parse_wire(node: Node, base_dir: Path) -> Cia402Wire:
-    node.keys(required=(), optional=WIRE_KEYS)
-    d = Cia402Wire()
-    dbc = base_dir / d.dbc
-    if "dbc" in node:
-        p = Path(node["dbc"].string())
-        dbc = p if p.is_absolute() else base_dir / p
-
-    def number(key: str, default: float, ge: float | None = None) -> float:
-        if key not in node:
-            return default
-        return node[key].number(ge=ge) if ge is not None else node[key].number(gt=0.0)
-
-    def optional(key: str) -> float | None:
-        return node[key].number(gt=0.0) if key in node else None
-
-    node_id = node["node_id"].integer(ge=1, le=MAX_NODE_ID) if "node_id" in node else d.node_id
-    controller = (
-        node["controller_node_id"].integer(ge=1, le=MAX_NODE_ID)
-        if "controller_node_id" in node
-        else d.controller_node_id
-    )
-    if controller == node_id:
-        raise node["controller_node_id" if "controller_node_id" in node else "node_id"].fail(
-            "a controller node id other than the drive's", str(node_id)
-        )
-    period = number("heartbeat_period", d.heartbeat_period_s)
-    timeout = optional("heartbeat_timeout")
-    if timeout is not None and timeout <= period:
-        raise node["heartbeat_timeout"].fail(
-            f"more than heartbeat_period ({period:g} s)", f"{timeout:g}"
-        )
-    ours = number("controller_heartbeat_period", d.controller_heartbeat_period_s)
-    consumer = optional("consumer_timeout")
-    if consumer is not None and consumer <= ours:
-        raise node["consumer_timeout"].fail(
-            f"more than controller_heartbeat_period ({ours:g} s)", f"{consumer:g}"
-        )
-    for key, value in (("heartbeat_period", period), ("controller_heartbeat_period", ours)):
-        if round(value * 1e3) < 1 or round(value * 1e3) > 0xFFFF:
-            raise node[key].fail("1 ms to 65.535 s (0x1017 and 0x1016 are in ms)", f"{value:g}")
-    abort = d.abort_connection
-    if "abort_connection" in node:
-        abort = node["abort_connection"].integer(ge=-32768, le=32767)
-    return Cia402Wire(
-        node_id=node_id,
-        dbc=dbc,
-        velocity_unit_rad_s=number("velocity_unit_rad_s", d.velocity_unit_rad_s),
-        rated_torque_nm=optional("rated_torque"),
-        heartbeat_period_s=period,
-        heartbeat_timeout_s=timeout,
-        controller_node_id=controller,
-        controller_heartbeat_period_s=ours,
-        consumer_timeout_s=consumer,
-        abort_connection=abort,
-        state_timeout_s=number("state_timeout", d.state_timeout_s),
-        boot_timeout_s=number("boot_timeout", d.boot_timeout_s),
-        sdo_timeout_s=number("sdo_timeout", d.sdo_timeout_s),
-        estop_on_fault=(
-            node["estop_on_fault"].boolean() if "estop_on_fault" in node else d.estop_on_fault
-        ),
-    )
-
-
 def make(layouts: dict[str, MessageLayout], wire: Cia402Wire, sample_time_s: float) -> Cia402:
     """The registry's entry."""
     return Cia402(layouts, wire, sample_time_s)
-
-
-class Ids(NamedTuple):
-    sync: int
-    emcy: int
-    tpdo1: int
-    rpdo1: int
-    heartbeat: int
-    controller_heartbeat: int
-
-
-def node_ids(node_id: int, controller_node_id: int) -> Ids:
-    return Ids(
-        SYNC,
-        EMCY + node_id,
-        TPDO[0] + node_id,
-        RPDO[0] + node_id,
-        HEARTBEAT + node_id,
-        HEARTBEAT + controller_node_id,
-    )
-
-
-def _u(data: bytes) -> int:
-    return int.from_bytes(data, "little")
-
-
-def _s(data: bytes) -> int:
-    return int.from_bytes(data, "little", signed=True)
-
-
-def _state_name(statusword: int) -> str:
-    state = state_of(statusword)
-    name = state.name.replace("_", " ") if state is not None else "no state of the profile"
-    return f"0x{statusword:04X} ({name})"
 
 
 def _command_name(controlword: int) -> str:
@@ -445,70 +260,13 @@ class Cia402:
     # -- bring-up
 
     def setup(self) -> Setup:
-        """The node configured over SDO, step by step (``base.Setup``).  The loop's clock
-        starts at the first ``cycle`` or ``poll`` after it."""
-        w = self.wire
-        who = f"cia402 node {self.node_id}"
-        yield AwaitNode(w.boot_timeout_s)  # None: the SDO read below is the presence check
-        yield NmtCommand(NMT_PRE_OPERATIONAL, "pre-operational")
-        device = _u((yield SdoRead(*DEVICE_TYPE, "0x1000 device type")) or b"")
-        if device & 0xFFFF != 402:
-            raise BringUpError(
-                f"{who}: 0x1000 device type: expected device profile 402 in its low 16 bits, "
-                f"got 0x{device:08X} (profile {device & 0xFFFF})"
-            )
-        modes = _u((yield SdoRead(*SUPPORTED_MODES, "0x6502 supported drive modes")) or b"")
-        if not modes & CST_SUPPORTED:
-            raise BringUpError(
-                f"{who}: 0x6502 supported drive modes: expected cyclic synchronous torque "
-                f"(bit 9, 0x{CST_SUPPORTED:X}), got 0x{modes:08X}"
-            )
-        mode = CYCLIC_SYNC_TORQUE.to_bytes(1, "little", signed=True)
-        yield SdoWrite(*MODES_OF_OPERATION, mode, "0x6060 modes of operation")
-        shown = _s((yield SdoRead(*MODES_DISPLAY, "0x6061 modes of operation display")) or b"")
-        if shown != CYCLIC_SYNC_TORQUE:
-            raise BringUpError(
-                f"{who}: 0x6061 modes of operation display: expected {CYCLIC_SYNC_TORQUE} "
-                f"(cyclic synchronous torque) after writing 0x6060, got {shown}"
-            )
-        rated_mnm = _u((yield SdoRead(*RATED_TORQUE, "0x6076 rated torque")) or b"")
-        if rated_mnm == 0:
-            raise BringUpError(f"{who}: 0x6076 rated torque: expected more than 0 mN m, got 0")
-        rated = rated_mnm / 1000.0
-        if w.rated_torque_nm is not None and abs(rated / w.rated_torque_nm - 1.0) > 0.01:
-            raise BringUpError(
-                f"{who}: 0x6076 rated torque: expected wire.rated_torque "
-                f"({w.rated_torque_nm:g} N m) within 1 %, got {rated:g} N m"
-            )
-        yield from _map_pdo(TPDO_COMM, TPDO_MAP, self.ids.tpdo1, TPDO1_MAP, "TPDO1")
-        yield from _map_pdo(RPDO_COMM, RPDO_MAP, self.ids.rpdo1, RPDO1_MAP, "RPDO1")
-        cycle_us = round(self._ts * 1e6)
-        yield SdoWrite(*CYCLE_PERIOD, _u32(cycle_us), "0x1006 communication cycle period")
-        heartbeat_ms = round(w.heartbeat_period_s * 1e3)
-        yield SdoWrite(*PRODUCER_HEARTBEAT, _u16(heartbeat_ms), "0x1017 producer heartbeat time")
-        consumer_ms = min(0xFFFF, max(1, round(w.consumer_limit_s * 1e3)))
-        yield SdoWrite(
-            *CONSUMER_HEARTBEAT,
-            _u32(w.controller_node_id << 16 | consumer_ms),
-            "0x1016:01 consumer heartbeat time",
-        )
-        option = w.abort_connection.to_bytes(2, "little", signed=True)
-        yield SdoWrite(*ABORT_CONNECTION, option, "0x6007 abort connection option code")
-        status = _u((yield SdoRead(*STATUSWORD, "0x6041 statusword")) or b"")
-        if state_of(status) in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE):
-            for word in (DISABLE_VOLTAGE, FAULT_RESET, DISABLE_VOLTAGE):  # bit 7's rising edge
-                yield SdoWrite(*CONTROLWORD_OBJECT, _u16(word), "0x6040 controlword")
-            status = _u((yield SdoRead(*STATUSWORD, "0x6041 statusword")) or b"")
-            if state_of(status) in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE):
-                raise BringUpError(
-                    f"{who}: 0x6041 statusword: expected to leave FAULT after a fault reset "
-                    f"(0x6040 0x00 -> 0x80), got {_state_name(status)}"
-                )
-        self._statusword = status
-        self._power = state_of(status)
-        yield NmtCommand(NMT_START, "operational")
-        self.rated_torque_nm = rated
-        self._permille_per_nm = 1000.0 / rated
+        """The node configured over SDO (``cia402_setup.bring_up``); the loop's clock starts
+        at the first ``cycle`` or ``poll`` after it."""
+        done = yield from bring_up(self.wire, self.ids, self._ts)
+        self._statusword = done.statusword
+        self._power = state_of(done.statusword)
+        self.rated_torque_nm = done.rated_torque_nm
+        self._permille_per_nm = 1000.0 / done.rated_torque_nm
         self.configured = True
         self._sync_due_s = 0.0  # the first SYNC when the loop starts (its time 0)
 
@@ -612,7 +370,7 @@ class Cia402:
         if self._emcy_code:
             fault = emcy_text(self._emcy_code, self._emcy_register)
         elif power is PowerState.FAULT or power is PowerState.FAULT_REACTION_ACTIVE:
-            fault = f"statusword {_state_name(status or 0)}"
+            fault = f"statusword {describe(status or 0)}"
         if fault and self._want != "operation":
             # stopped (or not started): the next enable's fault reset clears it
             return DriveState(DriveStatus.READY, self._emcy_code, f"{fault} (reset at enable)")
@@ -623,51 +381,27 @@ class Cia402:
         if status is None:
             return self._state
         if self._want != "operation":
-            return DriveState(DriveStatus.READY, 0, f"statusword {_state_name(status)}")
+            return DriveState(DriveStatus.READY, 0, f"statusword {describe(status)}")
         if power is PowerState.OPERATION_ENABLED:
             return _ENABLED
         if self._enabled_seen:
             return DriveState(
                 DriveStatus.FAULTED,
                 0,
-                f"left OPERATION ENABLED unrequested: statusword {_state_name(status)}",
+                f"left OPERATION ENABLED unrequested: statusword {describe(status)}",
             )
         if now_s - self._step_s > w.state_timeout_s:
             return DriveState(
                 DriveStatus.FAULTED,
                 0,
                 f"controlword {_command_name(self._controlword)} not confirmed within "
-                f"wire.state_timeout ({w.state_timeout_s:g} s): statusword {_state_name(status)}",
+                f"wire.state_timeout ({w.state_timeout_s:g} s): statusword {describe(status)}",
             )
         return DriveState(
             DriveStatus.STARTING,
             0,
-            f"controlword {_command_name(self._controlword)}, statusword {_state_name(status)}",
+            f"controlword {_command_name(self._controlword)}, statusword {describe(status)}",
         )
-
-
-def _u16(value: int) -> bytes:
-    return value.to_bytes(2, "little")
-
-
-def _u32(value: int) -> bytes:
-    return value.to_bytes(4, "little")
-
-
-def _map_pdo(
-    comm: int, mapping: int, cob_id: int, entries: tuple[tuple[int, int, int], ...], name: str
-) -> Setup:
-    """A PDO mapped as CiA 301 says: disabled, transmission type, count 0, the entries,
-    the count, enabled with its COB-id."""
-    yield SdoWrite(comm, 1, _u32(PDO_DISABLED | cob_id), f"0x{comm:04X}:01 {name} COB-id")
-    yield SdoWrite(comm, 2, bytes([EVERY_SYNC]), f"0x{comm:04X}:02 {name} transmission type")
-    yield SdoWrite(mapping, 0, b"\x00", f"0x{mapping:04X}:00 {name} number of mapped objects")
-    for i, (index, sub, bits) in enumerate(entries, start=1):
-        entry = mapping_entry(index, sub, bits)
-        yield SdoWrite(mapping, i, _u32(entry), f"0x{mapping:04X}:{i:02X} {name} mapping")
-    count = bytes([len(entries)])
-    yield SdoWrite(mapping, 0, count, f"0x{mapping:04X}:00 {name} number of mapped objects")
-    yield SdoWrite(comm, 1, _u32(cob_id), f"0x{comm:04X}:01 {name} COB-id")
 
 
 _SYNC_FRAME: tuple[Frame, ...] = ((SYNC, b""),)

@@ -67,6 +67,13 @@ def state_of(statusword: int) -> PowerState | None:
     return None
 
 
+def describe(word: int) -> str:
+    """A statusword and its state: ``0x0237 (OPERATION ENABLED)``."""
+    state = state_of(word)
+    name = state.name.replace("_", " ") if state is not None else "no state of the profile"
+    return f"0x{word:04X} ({name})"
+
+
 def statusword(state: PowerState, voltage: bool = True, remote: bool = True) -> int:
     """The statusword a drive in ``state`` sends (with its voltage-enabled and remote bits)."""
     return _WORDS[state] | (VOLTAGE_ENABLED if voltage else 0) | (REMOTE if remote else 0)

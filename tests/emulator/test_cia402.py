@@ -18,8 +18,9 @@ from drivectl.config import FaultSpec, Scenario, load_scenario
 from drivectl.emulator.cia402 import VELOCITY_UNIT_RAD_S, Cia402Emulator
 from drivectl.emulator.runner import run_emulator
 from drivectl.protocols.base import NmtCommand, SdoRead, SdoWrite
-from drivectl.protocols.cia402 import Cia402, Cia402Wire
+from drivectl.protocols.cia402 import Cia402
 from drivectl.protocols.cia402_states import PowerState
+from drivectl.protocols.cia402_wire import Cia402Wire
 from drivectl.service.bring_up import BringUp, run_in_memory
 from drivectl.transport import Transport, unique_virtual_channel
 

@@ -1,0 +1,148 @@
+"""The bring-up of a CiA 402 drive before the loop (CiA 301 and 402's objects), pure: the
+SDO and NMT steps in order as a generator (``protocols.base.Setup``), each answer checked
+here; the shell runs the steps (``service.bring_up``).  A failed check is BringUpError,
+one line naming the object, what was expected and what came back."""
+
+from __future__ import annotations
+
+from collections.abc import Generator
+from typing import NamedTuple
+
+from drivectl.errors import BringUpError
+from drivectl.protocols.base import AwaitNode, NmtCommand, SdoRead, SdoWrite, SetupStep
+from drivectl.protocols.cia402_states import PowerState, describe, state_of
+from drivectl.protocols.cia402_tables import (
+    ABORT_CONNECTION,
+    CONSUMER_HEARTBEAT,
+    CONTROLWORD,
+    CST_SUPPORTED,
+    CYCLE_PERIOD,
+    CYCLIC_SYNC_TORQUE,
+    DISABLE_VOLTAGE,
+    EVERY_SYNC,
+    FAULT_RESET,
+    MODES_DISPLAY,
+    MODES_OF_OPERATION,
+    NMT_PRE_OPERATIONAL,
+    NMT_START,
+    PDO_DISABLED,
+    PRODUCER_HEARTBEAT,
+    RATED_TORQUE,
+    RPDO_COMM,
+    RPDO_MAP,
+    STATUSWORD,
+    SUPPORTED_MODES,
+    TPDO_COMM,
+    TPDO_MAP,
+    mapping_entry,
+)
+from drivectl.protocols.cia402_wire import Cia402Wire, Ids
+
+DEVICE_TYPE = (0x1000, 0)
+# the objects mapped at bring-up: (index, sub, bits)
+TPDO1_MAP = ((0x6041, 0, 16), (0x606C, 0, 32))  # statusword, velocity actual
+RPDO1_MAP = ((0x6040, 0, 16), (0x6071, 0, 16))  # controlword, target torque
+
+
+class BroughtUp(NamedTuple):
+    """What the bring-up found: the rated torque and the statusword at its end."""
+
+    rated_torque_nm: float
+    statusword: int
+
+
+Steps = Generator[SetupStep, bytes | None, BroughtUp]
+
+
+def bring_up(w: Cia402Wire, ids: Ids, sample_time_s: float) -> Steps:
+    """The node configured over SDO, step by step (``base.Setup``); what it found."""
+    who = f"cia402 node {w.node_id}"
+    yield AwaitNode(w.boot_timeout_s)  # None: the SDO read below is the presence check
+    yield NmtCommand(NMT_PRE_OPERATIONAL, "pre-operational")
+    device = _u((yield SdoRead(*DEVICE_TYPE, "0x1000 device type")) or b"")
+    if device & 0xFFFF != 402:
+        raise BringUpError(
+            f"{who}: 0x1000 device type: expected device profile 402 in its low 16 bits, "
+            f"got 0x{device:08X} (profile {device & 0xFFFF})"
+        )
+    modes = _u((yield SdoRead(*SUPPORTED_MODES, "0x6502 supported drive modes")) or b"")
+    if not modes & CST_SUPPORTED:
+        raise BringUpError(
+            f"{who}: 0x6502 supported drive modes: expected cyclic synchronous torque "
+            f"(bit 9, 0x{CST_SUPPORTED:X}), got 0x{modes:08X}"
+        )
+    mode = CYCLIC_SYNC_TORQUE.to_bytes(1, "little", signed=True)
+    yield SdoWrite(*MODES_OF_OPERATION, mode, "0x6060 modes of operation")
+    shown = _s((yield SdoRead(*MODES_DISPLAY, "0x6061 modes of operation display")) or b"")
+    if shown != CYCLIC_SYNC_TORQUE:
+        raise BringUpError(
+            f"{who}: 0x6061 modes of operation display: expected {CYCLIC_SYNC_TORQUE} "
+            f"(cyclic synchronous torque) after writing 0x6060, got {shown}"
+        )
+    rated_mnm = _u((yield SdoRead(*RATED_TORQUE, "0x6076 rated torque")) or b"")
+    if rated_mnm == 0:
+        raise BringUpError(f"{who}: 0x6076 rated torque: expected more than 0 mN m, got 0")
+    rated = rated_mnm / 1000.0
+    if w.rated_torque_nm is not None and abs(rated / w.rated_torque_nm - 1.0) > 0.01:
+        raise BringUpError(
+            f"{who}: 0x6076 rated torque: expected wire.rated_torque "
+            f"({w.rated_torque_nm:g} N m) within 1 %, got {rated:g} N m"
+        )
+    yield from _map_pdo(TPDO_COMM, TPDO_MAP, ids.tpdo1, TPDO1_MAP, "TPDO1")
+    yield from _map_pdo(RPDO_COMM, RPDO_MAP, ids.rpdo1, RPDO1_MAP, "RPDO1")
+    cycle_us = round(sample_time_s * 1e6)
+    yield SdoWrite(*CYCLE_PERIOD, _u32(cycle_us), "0x1006 communication cycle period")
+    heartbeat_ms = round(w.heartbeat_period_s * 1e3)
+    yield SdoWrite(*PRODUCER_HEARTBEAT, _u16(heartbeat_ms), "0x1017 producer heartbeat time")
+    consumer_ms = min(0xFFFF, max(1, round(w.consumer_limit_s * 1e3)))
+    yield SdoWrite(
+        *CONSUMER_HEARTBEAT,
+        _u32(w.controller_node_id << 16 | consumer_ms),
+        "0x1016:01 consumer heartbeat time",
+    )
+    option = w.abort_connection.to_bytes(2, "little", signed=True)
+    yield SdoWrite(*ABORT_CONNECTION, option, "0x6007 abort connection option code")
+    status = _u((yield SdoRead(*STATUSWORD, "0x6041 statusword")) or b"")
+    if state_of(status) in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE):
+        for word in (DISABLE_VOLTAGE, FAULT_RESET, DISABLE_VOLTAGE):  # bit 7's rising edge
+            yield SdoWrite(*CONTROLWORD, _u16(word), "0x6040 controlword")
+        status = _u((yield SdoRead(*STATUSWORD, "0x6041 statusword")) or b"")
+        if state_of(status) in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE):
+            raise BringUpError(
+                f"{who}: 0x6041 statusword: expected to leave FAULT after a fault reset "
+                f"(0x6040 0x00 -> 0x80), got {describe(status)}"
+            )
+    yield NmtCommand(NMT_START, "operational")
+    return BroughtUp(rated, status)
+
+
+def _u(data: bytes) -> int:
+    return int.from_bytes(data, "little")
+
+
+def _s(data: bytes) -> int:
+    return int.from_bytes(data, "little", signed=True)
+
+
+def _u16(value: int) -> bytes:
+    return value.to_bytes(2, "little")
+
+
+def _u32(value: int) -> bytes:
+    return value.to_bytes(4, "little")
+
+
+def _map_pdo(
+    comm: int, mapping: int, cob_id: int, entries: tuple[tuple[int, int, int], ...], name: str
+) -> Generator[SetupStep, bytes | None, None]:
+    """A PDO mapped as CiA 301 says: disabled, transmission type, count 0, the entries,
+    the count, enabled with its COB-id."""
+    yield SdoWrite(comm, 1, _u32(PDO_DISABLED | cob_id), f"0x{comm:04X}:01 {name} COB-id")
+    yield SdoWrite(comm, 2, bytes([EVERY_SYNC]), f"0x{comm:04X}:02 {name} transmission type")
+    yield SdoWrite(mapping, 0, b"\x00", f"0x{mapping:04X}:00 {name} number of mapped objects")
+    for i, (index, sub, bits) in enumerate(entries, start=1):
+        entry = mapping_entry(index, sub, bits)
+        yield SdoWrite(mapping, i, _u32(entry), f"0x{mapping:04X}:{i:02X} {name} mapping")
+    count = bytes([len(entries)])
+    yield SdoWrite(mapping, 0, count, f"0x{mapping:04X}:00 {name} number of mapped objects")
+    yield SdoWrite(comm, 1, _u32(cob_id), f"0x{comm:04X}:01 {name} COB-id")
