@@ -119,7 +119,7 @@ DRIVE_CASES = [
         "estimator: 3\nx:\n  kind",
         "x: expected one of sample_time, reference_model, estimator, control, can, wire, "
         "host, reference, enable, status_rate, telemetry, can_log, log_interval, realtime, "
-        "safety, name, got unknown key 'x'",
+        "metrics, safety, name, got unknown key 'x'",
     ),
     (
         "initial: {a: 0.80, b: 0.35, d: 0.0}",

@@ -59,7 +59,7 @@ class DelayMismatch(StrEnum):
 CAN_LOG_SUFFIXES = (".log", ".asc", ".blf")
 MAX_BUS_LOAD = 0.8  # can.max_load's default: the share of the bus the periodic frames may take
 # the keys of the bus, not of an axis: at the top of a file with axes:
-BUS_KEYS = ("can", "can_log", "log_interval", "realtime")
+BUS_KEYS = ("can", "can_log", "log_interval", "realtime", "metrics")
 SERVICE_KEYS = (
     "can",
     "wire",
@@ -71,6 +71,7 @@ SERVICE_KEYS = (
     "can_log",
     "log_interval",
     "realtime",
+    "metrics",
     "safety",
 )
 
@@ -101,6 +102,18 @@ DEFAULT_RT_PRIORITY = 50
 
 
 @dataclass(frozen=True, slots=True)
+class MetricsConfig:
+    """``metrics:``: the daemon's counters and gauges in Prometheus' text format, written
+    to ``textfile`` every ``interval_s`` (node_exporter's textfile collector reads it)."""
+
+    textfile: Path
+    interval_s: float = 5.0
+
+
+DEFAULT_METRICS_INTERVAL_S = 5.0
+
+
+@dataclass(frozen=True, slots=True)
 class ReferenceConfig:
     source: ReferenceSourceKind = ReferenceSourceKind.PROFILE
     profile: ReferenceProfile | None = None
@@ -125,6 +138,7 @@ class ServiceConfig:
     log_interval_s: float = 5.0
     safety: SafetyConfig = field(default_factory=lambda: SafetyConfig())
     realtime: RealtimeConfig = field(default_factory=RealtimeConfig)  # the process's
+    metrics: MetricsConfig | None = None  # the process's
 
 
 def _default_wire() -> WireSettings:
@@ -255,7 +269,23 @@ def parse_service(
         ),
         safety=parse_safety(root),
         realtime=parse_realtime(top),
+        metrics=parse_metrics(top, base_dir),
     )
+
+
+def parse_metrics(top: Node, base_dir: Path) -> MetricsConfig | None:
+    if "metrics" not in top or top["metrics"].value is None:
+        return None
+    n = top["metrics"]
+    n.keys(required=("textfile",), optional=("interval",))
+    textfile = _path(n["textfile"], base_dir)
+    if textfile.suffix != ".prom":
+        raise n["textfile"].fail(
+            "a file name ending in .prom (node_exporter's textfile collector reads only those)",
+            repr(str(textfile)),
+        )
+    interval = n["interval"].number(gt=0.0) if "interval" in n else DEFAULT_METRICS_INTERVAL_S
+    return MetricsConfig(textfile, interval)
 
 
 def parse_realtime(top: Node) -> RealtimeConfig:

@@ -9,12 +9,13 @@ over RPDO1's controlword: every RPDO carries the controlword the statusword asks
 ``state_timeout``.  The PDO layout is ``config/cia402.dbc``; the ids are node-relative.
 
 Before the loop, ``setup`` configures the node over SDO (the steps and their checks:
-``cia402_setup``; the shell runs them through canopen's SDO client): boot-up or heartbeat, NMT pre-operational, device profile 402,
-cyclic synchronous torque supported (0x6502) and selected (0x6060 = 10, read back from
-0x6061), the rated torque (0x6076), TPDO1 and RPDO1 mapped with their COB-ids and
-transmission type 1, the cycle period (0x1006), the drive's heartbeat (0x1017), its
-consumer heartbeat of this controller (0x1016, so the drive sees a lost controller), the
-abort-connection option (0x6007), a fault reset if the drive is in FAULT, NMT start.
+``cia402_setup``; the shell runs them through canopen's SDO client): boot-up or
+heartbeat, NMT pre-operational, device profile 402, cyclic synchronous torque
+supported (0x6502) and selected (0x6060 = 10, read back from 0x6061), the rated torque
+(0x6076), TPDO1 and RPDO1 mapped with their COB-ids and transmission type 1, the cycle
+period (0x1006), the drive's heartbeat (0x1017), its consumer heartbeat of this
+controller (0x1016, so the drive sees a lost controller), the abort-connection option
+(0x6007), a fault reset if the drive is in FAULT, NMT start.
 
 FAULTED, named in the event: a statusword in FAULT or FAULT REACTION ACTIVE, an EMCY
 (latched until the next enable or the drive's EMCY 0x0000), the node's heartbeat lost or

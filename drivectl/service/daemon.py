@@ -20,6 +20,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from drivectl import build_kind
 from drivectl.build import checked_load, frame_times, make_links
@@ -63,7 +64,10 @@ class AxisRun:
         "axis",
         "controller",
         "drive",
+        "late",
         "latency",
+        "metrics_latency",
+        "period_us",
         "prefix",
         "queued",
         "samples",
@@ -79,6 +83,9 @@ class AxisRun:
         self.latency = LatencyWindow()  # from the frame's recv() to the command's send
         self.queued = LatencyWindow()  # from the bus's receive timestamp to the send
         self.samples = 0
+        self.late = 0  # commands sent more than a period after their frame's bus timestamp
+        self.period_us = self.ts * 1e6
+        self.metrics_latency: LatencyWindow | None = None  # with metrics: (their interval)
         self.telemetry: Telemetry | None = None
         self.prefix = prefix  # "axis NAME: " with several axes, else ""
 
@@ -110,6 +117,9 @@ class Daemon:
         self._cost = frame_times(machine)  # a frame's bus time by its length
         self._start = 0.0  # monotonic time the loop started (the controllers' time 0)
         self._max_drain = MAX_DRAIN * len(self.runs)
+        self._busy_at_status = 0.0  # stats.busy_s at the last status line, and metrics
+        self._busy_at_metrics = 0.0
+        self._metrics_failed = False
 
     @property
     def running(self) -> bool:
@@ -135,6 +145,12 @@ class Daemon:
         self._start = start
         next_status = start + bus.log_interval_s
         last_status = start
+        metrics = bus.metrics
+        next_metrics = start + metrics.interval_s if metrics is not None else math.inf
+        last_metrics = start
+        if metrics is not None:
+            for r in self.runs:
+                r.metrics_latency = LatencyWindow()
         last_gc = start
         bus_state = transport.state
         notifier = self.notifier
@@ -193,9 +209,15 @@ class Daemon:
                     next_status = now + bus.log_interval_s
                     self._status_lines(now - last_status)
                     last_status = now
+                if now >= next_metrics and metrics is not None:
+                    next_metrics = now + metrics.interval_s
+                    self._write_metrics(metrics.textfile, now - last_metrics)
+                    last_metrics = now
         finally:
             notifier.stopping()
             self._shutdown(can_log, start)
+            if metrics is not None:  # the last figures stay for the scrapes after the stop
+                self._write_metrics(metrics.textfile, max(monotonic() - last_metrics, 1e-3))
             for r in runs:
                 if r.telemetry is not None:
                     r.telemetry.close()
@@ -273,7 +295,12 @@ class Daemon:
             stats.samples += 1
             r.samples += 1
             r.latency.add(latency_us)
-            r.queued.add((sent_s - frame.timestamp_s) * 1e6)
+            queued_us = (sent_s - frame.timestamp_s) * 1e6
+            r.queued.add(queued_us)
+            if queued_us > r.period_us:
+                r.late += 1
+            if r.metrics_latency is not None:
+                r.metrics_latency.add(latency_us)
             if r.telemetry is not None:
                 r.telemetry.add(sample, latency_us)
         if can_log is not None:
@@ -374,8 +401,8 @@ class Daemon:
                 drive,
             )
         stats = self.stats
-        measured = stats.busy_s / interval_s
-        stats.busy_s = 0.0
+        measured = (stats.busy_s - self._busy_at_status) / interval_s
+        self._busy_at_status = stats.busy_s
         transport = self.transport
         log.info(
             "status: bus %s %s, load %.1f %% (expected %.1f %%), send failures %d",
@@ -386,6 +413,59 @@ class Daemon:
             transport.send_failures,
         )
         self.notifier.status(self._summary(rates))
+
+    def _write_metrics(self, textfile: Path, interval_s: float) -> None:
+        """The counters and gauges to the textfile (``metrics:``); a failure is one line,
+        said once (metrics are no part of the loop's safety)."""
+        from drivectl.service.metrics import AxisFigures, BusFigures, Figures, write_textfile
+
+        axes = []
+        for r in self.runs:
+            ctl = r.controller
+            window = r.metrics_latency
+            n, p50, p99, peak = window.summary() if window is not None else (0, 0.0, 0.0, 0.0)
+            est = ctl.loop.estimator
+            safety = ctl.safety
+            rejected = dict(ctl.protocol.rejected() + ctl.host.rejected())
+            axes.append(
+                AxisFigures(
+                    r.axis.name,
+                    r.samples,
+                    r.late,
+                    n,
+                    p50,
+                    p99,
+                    peak,
+                    safety.supervisor.state,
+                    safety.fault_code.name,
+                    int(safety.fault_code),
+                    rejected,
+                    (est.a, est.b, est.d),
+                )
+            )
+        stats = self.stats
+        transport = self.transport
+        load = (stats.busy_s - self._busy_at_metrics) / interval_s
+        self._busy_at_metrics = stats.busy_s
+        bus = BusFigures(
+            transport.name,
+            transport.state,
+            load,
+            self.expected_load.share,
+            stats.frames_received,
+            stats.frames_sent,
+            transport.send_failures,
+        )
+        try:
+            write_textfile(textfile, Figures(tuple(axes), bus))
+        except OSError as exc:
+            if not self._metrics_failed:
+                self._metrics_failed = True
+                log.warning("metrics: cannot write %s: %s (the loop goes on)", textfile, exc)
+            return
+        if self._metrics_failed:
+            self._metrics_failed = False
+            log.info("metrics: %s written again", textfile)
 
     def _summary(self, rates: list[float]) -> str:
         """systemd's STATUS=: one axis as before; several, each axis's state and rate."""
