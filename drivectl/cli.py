@@ -57,6 +57,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
         progress=_progress_bar if show_progress else None,
         keep="plot",  # the summary over every sample, memory bounded whatever the length
         csv_paths=[None if d is None else samples_path(d) for d in dirs],
+        can_log=Path(args.can_log) if args.can_log else None,
     )
     if args.json:
         summaries = [r.summary for r in results]
@@ -70,6 +71,36 @@ def cmd_sim(args: argparse.Namespace) -> int:
         print(format_summary(result.summary))
         for path in written:
             print(f"wrote {path}")
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from drivectl.config import load_config
+    from drivectl.errors import TransportError
+    from drivectl.replay import replay, report, write_csv
+    from drivectl.transport import read_can_log
+
+    machine = load_config(args.config)
+    try:
+        frames = read_can_log(args.log)
+    except (OSError, ValueError) as exc:
+        raise TransportError(f"cannot read CAN log {args.log}: {exc}") from None
+    run = replay(frames, machine)
+    for line in report(run):
+        print(line)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        several = len(run.results) > 1
+        for result, axis in zip(run.results, run.axes.axes, strict=True):
+            path = _axis_file(out / "replay.csv", result.name, several)
+            write_csv(path, result, axis)
+            print(f"wrote {path}")
+            try:
+                from drivectl.plots import write_replay_plot
+            except ImportError:
+                continue
+            print(f"wrote {write_replay_plot(path)}")
     return 0
 
 
@@ -339,6 +370,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", help="directory for samples.csv, summary.json and plots")
     sim.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     sim.add_argument("--seed", type=int, help="override the scenario's seed")
+    sim.add_argument(
+        "--can-log", help="the controller side's frames at simulated time: .log, .asc or .blf"
+    )
     _wire_arguments(sim)
     sim.set_defaults(func=cmd_sim)
 
@@ -372,6 +406,14 @@ def build_parser() -> argparse.ArgumentParser:
     chk = sub.add_parser("check", help="validate a config (files, ids, bus load), no bus")
     chk.add_argument("--config", default="config/drive.yaml", help="drive config")
     chk.set_defaults(func=cmd_check)
+
+    rep = sub.add_parser(
+        "replay", help="a recorded CAN log's feedback through the controller of a config"
+    )
+    rep.add_argument("log", help="CAN log: .log (candump), .asc or .blf")
+    rep.add_argument("--config", required=True, help="drive config YAML (several axes too)")
+    rep.add_argument("--out", help="directory for replay.csv and its plot")
+    rep.set_defaults(func=cmd_replay)
 
     emu = sub.add_parser("emulate", help="play the drive and motor of a scenario on a CAN bus")
     emu.add_argument("scenario", help="scenario YAML file")

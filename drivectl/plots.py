@@ -99,3 +99,21 @@ def write_plots(
     ax.set_ylabel("eps [rad/s]")
     paths.append(_save(fig, out_dir / "prediction_error.png"))
     return paths
+
+
+def write_replay_plot(csv_path: Path) -> Path:
+    """replay.png beside ``drivectl replay``'s CSV: this config's command and the recorded
+    one over time."""
+    import csv
+
+    with csv_path.open() as f:
+        rows = list(csv.DictReader(f))
+    t = np.array([float(r["time_s"]) for r in rows])
+    ours = np.array([float(r["command"]) for r in rows])
+    recorded = np.array([float(r["recorded_command"] or "nan") for r in rows])
+    fig, ax = _figure("replay: this config's command against the recorded one")
+    ax.plot(t, recorded, lw=1.0, label="recorded")
+    ax.plot(t, ours, lw=0.8, ls="--", label="this config")
+    ax.set_ylabel("torque command [N m]")
+    ax.legend(loc="best")
+    return _save(fig, csv_path.with_suffix(".png"))

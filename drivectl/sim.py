@@ -28,7 +28,7 @@ from drivectl.service.axes import Axes, Axis
 from drivectl.service.controller import Handled, Sample
 from drivectl.service.reference_source import ProfileReference
 from drivectl.sim_record import RunRecord
-from drivectl.transport import Transport, unique_virtual_channel
+from drivectl.transport import CanLog, Transport, unique_virtual_channel
 
 Progress = Callable[[int, int], None]
 
@@ -81,6 +81,7 @@ def simulate(
     keep: str = "all",
     csv_path: Path | None = None,
     latency_s: float = 0.0,
+    can_log: Path | None = None,
 ) -> SimResult:
     """One axis: ``simulate_axes`` with one.  ``estimator``: instead of the drive config's
     (the oracle of tools/compare_estimators.py).  ``keep="plot"``: ``columns`` holds a
@@ -95,6 +96,7 @@ def simulate(
         keep=keep,
         csv_paths=(csv_path,),
         latency_s=latency_s,
+        can_log=can_log,
     )[0]
 
 
@@ -142,12 +144,15 @@ def simulate_axes(
     keep: str = "all",
     csv_paths: Sequence[Path | None] | None = None,
     latency_s: float = 0.0,
+    can_log: Path | None = None,
 ) -> tuple[SimResult, ...]:
     """Every axis on one virtual bus and one clock, each at its own sample times; the
     instants of all axes in time order (ties: the axes' order).  At axis i's instant t:
     its drive publishes, the controller side handles every frame queued (routed to its axis
     by id), the timeouts of axis i, the drive side every frame queued, then axis i's motor
-    advances.  ``seed``: instead of the scenarios' (axis i's ``seed`` + i)."""
+    advances.  ``seed``: instead of the scenarios' (axis i's ``seed`` + i).  ``can_log``:
+    every frame the controller side received and sent, at its simulated time (the
+    daemon's ``can_log``; what ``drivectl replay`` reads)."""
     n_axes = len(pairs)
     for scenario, drive in pairs:
         check_compatible(scenario, drive)
@@ -172,6 +177,7 @@ def simulate_axes(
     ctl_bus = Transport.virtual(channel, list(axes.receive_ids))
     emu_bus = Transport.virtual(channel, list(to_emulator))
     _bring_up(channel, axes, emulators, ctl_bus, emu_bus, to_emulator)
+    log = CanLog(can_log, "sim") if can_log is not None else None
     paths = list(csv_paths) if csv_paths is not None else [None] * n_axes
     records = [RunRecord(sc, keep, path) for (sc, _), path in zip(pairs, paths, strict=True)]
     last: list[Sample | None] = [None] * n_axes
@@ -195,6 +201,8 @@ def simulate_axes(
                 # first, then it sends the sample and what its own clock has due
                 for can_id, data in ctl.cycle(t):
                     ctl_bus.send(can_id, data)
+                    if log is not None:
+                        log.write(can_id, data, t, False)
                 while (frame := emu_bus.recv(0.0)) is not None:
                     to_emulator[frame.can_id].on_frame(
                         frame.can_id, frame.data, t + latency_s, frame.is_remote
@@ -209,15 +217,20 @@ def simulate_axes(
                 handled = axis.controller.on_frame(frame.can_id, frame.data, t)
                 if handled.sample is not None:
                     last[axis.index] = handled.sample
+                if log is not None:
+                    log.write(frame.can_id, frame.data, t, True)
+                    _log_sent(log, handled, t)
                 for can_id, data in handled.frames:
                     ctl_bus.send(can_id, data)
                 if handled.stopped is not None:
-                    _group_stop(axes, axis, handled, t, ctl_bus)
+                    _group_stop(axes, axis, handled, t, ctl_bus, log)
             handled = ctl.tick(t)
+            if log is not None:
+                _log_sent(log, handled, t)
             for can_id, data in handled.frames:
                 ctl_bus.send(can_id, data)
             if handled.stopped is not None:
-                _group_stop(axes, axes.axes[i], handled, t, ctl_bus)
+                _group_stop(axes, axes.axes[i], handled, t, ctl_bus, log)
             for request in ctl.requests(t):
                 ctl_bus.send_remote(*request)
             # the supervisor's state after sample k, frame or not (a feedback timeout
@@ -239,6 +252,8 @@ def simulate_axes(
     finally:
         ctl_bus.close()
         emu_bus.close()
+        if log is not None:
+            log.close()
         for record in records:
             record.close()
     if progress is not None:
@@ -296,11 +311,20 @@ def _bring_up(
         pass
 
 
-def _group_stop(axes: Axes, axis: Axis, handled: Handled, t: float, bus: Transport) -> None:
+def _group_stop(
+    axes: Axes, axis: Axis, handled: Handled, t: float, bus: Transport, log: CanLog | None
+) -> None:
     """``axis`` stopped in ``handled``: the frames of its group's stops go out."""
     for _, h in axes.group_stop(axis, handled, t):
+        if log is not None:
+            _log_sent(log, h, t)
         for can_id, data in h.frames:
             bus.send(can_id, data)
+
+
+def _log_sent(log: CanLog, handled: Handled, t: float) -> None:
+    for can_id, data in handled.frames:
+        log.write(can_id, data, t, False)
 
 
 _NO_SAMPLE = (math.nan,) * 11  # the controller's 11 columns of a row

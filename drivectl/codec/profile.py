@@ -154,6 +154,9 @@ class DrivectlProfile:
         self._status_read = layouts["ControllerStatus"].reader(
             signals("ControllerStatus"), ControllerStatus
         )
+        self._command_read = layouts["TorqueCommand"].reader(
+            signals("TorqueCommand"), TorqueCommand
+        )
 
     @classmethod
     def from_dbc(cls, dbc_text: str, node_id: int, max_counter_delta: int = 3) -> DrivectlProfile:
@@ -218,6 +221,12 @@ class DrivectlProfile:
             fallback,
         )
         return raw.to_bytes(self._status_length, "little")
+
+    def read_command(self, data: bytes | bytearray) -> TorqueCommand | None:
+        """A TorqueCommand read back without its stream's counter and CRC checks (a
+        recorded log's frames, in any order)."""
+        v = self._command_read(int.from_bytes(data, "little"))
+        return None if isinstance(v, str) else v
 
     def decode_status(self, data: bytes | bytearray) -> ControllerStatus:
         v = self._status_read(int.from_bytes(data, "little"))

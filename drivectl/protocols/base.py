@@ -223,6 +223,11 @@ class DriveProtocol(Protocol):
         """Rejected frames so far, keyed ``message.reason``."""
         ...
 
+    def command_torque(self, can_id: int, data: bytes) -> float | None:
+        """The torque (N m) a command frame of this protocol carries, read back (a recorded
+        log's, for ``drivectl replay``); None for its other frames."""
+        ...
+
     def cycle(self, now_s: float) -> tuple[Frame, ...]:
         """The frames that start a sample on the controller's clock, due at ``cycle_due_s``
         (CANopen's SYNC); () for a drive that sends its samples on its own clock."""

@@ -168,6 +168,11 @@ class Cia402:
         raw = self._write_rpdo(self._controlword, permille)
         return self.ids.rpdo1, raw.to_bytes(self._rpdo_length, "little")
 
+    def command_torque(self, can_id: int, data: bytes) -> float | None:
+        if can_id != self.ids.rpdo1 or len(data) < self._rpdo_length or not self.configured:
+            return None
+        return int.from_bytes(data[2:4], "little", signed=True) * self.rated_torque_nm / 1000.0
+
     def enable(self, now_s: float) -> tuple[Frame, ...]:
         if not self.configured or self._want == "operation":
             return ()  # the controlword rides on every RPDO: torque(0) carries it

@@ -150,6 +150,13 @@ class DrivectlProtocol(OwnClock):
             return (state, sample)
         return (sample,)
 
+    def command_torque(self, can_id: int, data: bytes) -> float | None:
+        codec = self.codec
+        if can_id != codec.command_id:
+            return None
+        command = codec.read_command(data)
+        return None if command is None else command.torque_nm
+
     def torque(self, torque_nm: float) -> Frame:
         return self.command_id, self._encode(torque_nm, self._enable)
 

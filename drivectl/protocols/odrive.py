@@ -240,6 +240,12 @@ class Odrive(OwnClock):
         raw = self._write_torque(torque_nm)
         return self._torque_id, raw.to_bytes(self._torque_length, "little")
 
+    def command_torque(self, can_id: int, data: bytes) -> float | None:
+        if can_id != self._torque_id or len(data) < self._torque_length:
+            return None
+        values = self._layouts["Set_Input_Torque"].unpack(data[: self._torque_length])
+        return None if isinstance(values, str) else float(values[0])
+
     def enable(self, now_s: float) -> tuple[Frame, ...]:
         if self._heartbeat_s is None:
             return ()  # its first heartbeat says whether errors need clearing first

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections import Counter
 
 from drivectl.codec import ControllerStatus, DrivectlProfile, Setpoint
+from drivectl.errors import FrameError
 from drivectl.protocols.base import Frame, Rejected
 
 
@@ -41,6 +42,13 @@ class HostLink:
 
     def status(self, status: ControllerStatus) -> Frame:
         return self.status_id, self._codec.encode_status(status)
+
+    def read_status(self, data: bytes) -> ControllerStatus | None:
+        """A ControllerStatus frame read back (a recorded log's); None if it is not one."""
+        try:
+            return self._codec.decode_status(data)
+        except FrameError:
+            return None
 
     def rejected(self) -> Counter[str]:
         return Counter(
