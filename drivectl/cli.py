@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from drivectl import __version__
 from drivectl.errors import BringUpError, DrivectlError, RealtimeError, TransportError
+from drivectl.progress import progress
 from drivectl.protocols.registry import PROTOCOLS
 
 if TYPE_CHECKING:
@@ -22,13 +23,7 @@ if TYPE_CHECKING:
 EXIT_USAGE = 2
 
 
-def _progress_bar(k: int, n: int) -> None:
-    width = 40
-    filled = width * k // max(n, 1)
-    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {k}/{n} samples")
-    if k >= n:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+LONG_RUN_SAMPLES = 50_000  # a sim this long shows its progress on a terminal
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
@@ -50,15 +45,15 @@ def cmd_sim(args: argparse.Namespace) -> int:
     # one folder per axis with several: each axis its own rows, sample times and plots
     dirs = [None if out is None else out / d.name if several else out for _, d in pairs]
     total = sum(sc.samples for sc, _ in pairs)
-    show_progress = sys.stderr.isatty() and total >= 50_000
-    results = simulate_axes(
-        pairs,
-        seed=args.seed,
-        progress=_progress_bar if show_progress else None,
-        keep="plot",  # the summary over every sample, memory bounded whatever the length
-        csv_paths=[None if d is None else samples_path(d) for d in dirs],
-        can_log=Path(args.can_log) if args.can_log else None,
-    )
+    with progress("sim", "samples") as update:  # (a bar on a terminal only)
+        results = simulate_axes(
+            pairs,
+            seed=args.seed,
+            progress=update if total >= LONG_RUN_SAMPLES else None,
+            keep="plot",  # the summary over every sample, memory bounded whatever the length
+            csv_paths=[None if d is None else samples_path(d) for d in dirs],
+            can_log=Path(args.can_log) if args.can_log else None,
+        )
     if args.json:
         summaries = [r.summary for r in results]
         print(json.dumps(summaries if several else summaries[0]))
@@ -85,7 +80,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         frames = read_can_log(args.log)
     except (OSError, ValueError) as exc:
         raise TransportError(f"cannot read CAN log {args.log}: {exc}") from None
-    run = replay(frames, machine)
+    with progress("replay", "frames") as update:
+        run = replay(frames, machine, update)
     for line in report(run):
         print(line)
     if args.out:

@@ -26,6 +26,7 @@ from drivectl.build import make_links
 from drivectl.config import MachineConfig
 from drivectl.core.supervisor import State
 from drivectl.errors import ConfigError
+from drivectl.progress import Update
 from drivectl.protocols.base import Frame
 from drivectl.service.axes import Axes, Axis
 from drivectl.service.controller import Handled
@@ -33,6 +34,7 @@ from drivectl.service.reference_source import make_reference
 from drivectl.transport import RxFrame
 
 TICK_SLACK_S = 1e-9
+PROGRESS_EVERY = 1000
 
 
 class Sent(NamedTuple):
@@ -79,8 +81,11 @@ class Replay(NamedTuple):
     results: tuple[AxisReplay, ...]
 
 
-def replay(frames: Sequence[RxFrame], machine: MachineConfig) -> Replay:
-    """Every data frame of ``frames`` (a log's, in time order) through ``machine``'s axes."""
+def replay(
+    frames: Sequence[RxFrame], machine: MachineConfig, progress: Update | None = None
+) -> Replay:
+    """Every data frame of ``frames`` (a log's, in time order) through ``machine``'s axes;
+    ``progress(done, total)`` every PROGRESS_EVERY frames."""
     for index, drive in enumerate(machine.axes):
         if drive.service.wire.profile == "cia402":
             where = f"axes[{index}].wire.profile" if len(machine.axes) > 1 else "wire.profile"
@@ -108,7 +113,10 @@ def replay(frames: Sequence[RxFrame], machine: MachineConfig) -> Replay:
         return Replay(axes, results)
     t0 = data[0].timestamp_s
     ticked = [-math.inf] * len(axes.axes)
-    for f in data:
+    total = len(data)
+    for n, f in enumerate(data):
+        if progress is not None and n % PROGRESS_EVERY == 0:
+            progress(n, total)
         t = f.timestamp_s - t0
         for a in axes.axes:  # the timeouts' clock up to this frame
             _tick_until(axes, a, results, ticked, t)
@@ -124,6 +132,8 @@ def replay(frames: Sequence[RxFrame], machine: MachineConfig) -> Replay:
                 result.recorded.append(Sent(t, f.can_id, f.data))
                 if f.can_id == axes.axes[sender].controller.host.status_id:
                     _recorded_state(axes.axes[sender], result, t, f.data)
+    if progress is not None:
+        progress(total, total)
     return Replay(axes, results)
 
 

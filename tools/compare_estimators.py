@@ -55,6 +55,7 @@ from drivectl.config import (  # noqa: E402
 from drivectl.config import with_kind as estimator_of_kind  # noqa: E402
 from drivectl.core.zoh import DiscretePlant  # noqa: E402
 from drivectl.plant import PlantSchedule  # noqa: E402
+from drivectl.progress import progress  # noqa: E402
 from drivectl.service.safety import FaultCode  # noqa: E402
 from drivectl.sim import SimResult, simulate  # noqa: E402
 
@@ -235,7 +236,14 @@ def main() -> None:
             f"more than 5 % worse: {sum(x > 1.05 for x in ratios)}"
         )
         return
-    rows = [compare(p) for p in paths]
+    rows = []
+    with progress("scenarios", "scenarios") as update:  # (a bar on a terminal only)
+        for i, p in enumerate(paths):
+            if update is not None:
+                update(i, len(paths))
+            rows.append(compare(p))
+        if update is not None:
+            update(len(paths), len(paths))
     print(
         "| scenario | RMS rls | RMS normalized_gradient | RMS oracle | rls / ng | rls / oracle "
         "| param. error rls | param. error ng | PE last third | config |"

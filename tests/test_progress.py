@@ -1,0 +1,31 @@
+"""Progress bars of long jobs: drawn on a terminal only, with the count, the rate and the
+time left."""
+
+from __future__ import annotations
+
+import io
+import time
+
+from rich.console import Console
+
+from drivectl.progress import progress
+
+
+def test_no_bar_when_stderr_is_no_terminal() -> None:
+    out = io.StringIO()
+    with progress("sim", "samples", Console(file=out, force_terminal=False)) as update:
+        assert update is None
+    assert out.getvalue() == ""
+
+
+def test_a_bar_with_count_rate_and_time_left_on_a_terminal() -> None:
+    out = io.StringIO()
+    console = Console(file=out, force_terminal=True, width=120)
+    with progress("sim", "samples", console) as update:
+        assert update is not None
+        for done in range(0, 60_001, 10_000):
+            update(done, 100_000)
+            time.sleep(0.02)
+    text = out.getvalue()
+    assert "sim" in text and "60000/100000" in text and "60%" in text
+    assert "samples/s" in text and "left" in text
