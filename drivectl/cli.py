@@ -100,6 +100,32 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_monitor(args: argparse.Namespace) -> int:
+    from drivectl.config import load_config
+    from drivectl.monitor_app import MonitorApp, read_bus
+    from drivectl.monitor_model import Watch
+    from drivectl.transport import Transport
+
+    machine = load_config(args.config)
+    bus = dict(machine.bus.can)
+    if args.can_interface:
+        bus["interface"] = args.can_interface
+    if args.can_channel:
+        bus["channel"] = args.can_channel
+    watch = Watch(machine)
+    lock = threading.Lock()
+    stop = threading.Event()
+    with Transport.open(bus, watch.ids) as transport:  # (it never sends)
+        reader = threading.Thread(target=read_bus, args=(transport, watch, lock, stop), daemon=True)
+        reader.start()
+        try:
+            MonitorApp(watch, lock).run()
+        finally:
+            stop.set()
+            reader.join(1.0)
+    return 0
+
+
 def _axis_file(path: Path, axis: str, several: bool) -> Path:
     """An output file of one axis: ``T.csv`` becomes ``T-NAME.csv`` when there are several."""
     return path.with_name(f"{path.stem}-{axis}{path.suffix}") if several else path
@@ -402,6 +428,16 @@ def build_parser() -> argparse.ArgumentParser:
     chk = sub.add_parser("check", help="validate a config (files, ids, bus load), no bus")
     chk.add_argument("--config", default="config/drive.yaml", help="drive config")
     chk.set_defaults(func=cmd_check)
+
+    mon = sub.add_parser("monitor", help="a live dashboard of the bus (it only listens)")
+    mon.add_argument(
+        "--config",
+        default="/etc/drivectl/drive.yaml",
+        help="the daemon's config: which axes, protocols and ids (default: %(default)s)",
+    )
+    mon.add_argument("--can-interface", help="python-can interface (default: the config's)")
+    mon.add_argument("--can-channel", help="CAN channel (default: the config's)")
+    mon.set_defaults(func=cmd_monitor)
 
     rep = sub.add_parser(
         "replay", help="a recorded CAN log's feedback through the controller of a config"
