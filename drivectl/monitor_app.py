@@ -75,7 +75,7 @@ class MonitorApp(App[None]):
         self.lock = lock
         self.clock = clock
         self.refresh_s = refresh_s
-        self.frozen = False
+        self.paused = False
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -93,7 +93,7 @@ class MonitorApp(App[None]):
         self.refresh_view()
 
     def refresh_view(self) -> None:
-        if self.frozen:
+        if self.paused:
             return
         with self.lock:
             snap = self.model.snapshot(self.clock())
@@ -103,9 +103,9 @@ class MonitorApp(App[None]):
         self.query_one("#bus", Static).update(bus_text(snap.bus))
 
     def action_freeze(self) -> None:
-        self.frozen = not self.frozen
-        self.sub_title = "FROZEN (f: go on)" if self.frozen else "listening (it never sends)"
-        if not self.frozen:
+        self.paused = not self.paused
+        self.sub_title = "FROZEN (f: go on)" if self.paused else "listening (it never sends)"
+        if not self.paused:
             self.refresh_view()
 
 
