@@ -1,0 +1,102 @@
+"""Commissioning by identification, the pure part: a batch least-squares fit of the sampled
+motor y[k+1] = a y[k] + b u[k-n] + d to recorded velocity and torque, for each input delay
+n in 0..3, the delay chosen by the data (the smallest residual variance: the fits have the
+same number of parameters), with 95 % confidence intervals, the residual noise, and the
+continuous-time ratios a user can hold against a datasheet (only ratios to the inertia
+can be told from velocity and torque: B/J, Kt/J, load/J).  Values in, values out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+MAX_DELAY_SAMPLES = 3
+Z95 = 1.96
+
+
+class Fit(NamedTuple):
+    delay_samples: int
+    a: float
+    b: float
+    d: float
+    half_width_95: tuple[float, float, float]  # of a, b, d (normal approximation)
+    residual_std: float  # rad/s: the one-step prediction error's spread
+    samples: int  # regression rows
+
+
+class Ratios(NamedTuple):
+    """The continuous motor J dw/dt = Kt u - B w - load, as ratios to J."""
+
+    friction_per_inertia_1_s: float  # B/J
+    torque_constant_per_inertia: float  # Kt/J, rad/s^2 per command unit
+    load_per_inertia_rad_s2: float  # load/J
+
+
+class Identification(NamedTuple):
+    best: Fit
+    fits: tuple[Fit, ...]  # one per delay tried, in order
+    ratios: Ratios
+    sample_time_s: float
+
+
+def fit(velocity: Sequence[float], torque: Sequence[float], delay_samples: int) -> Fit:
+    """The least-squares (a, b, d) of the model with ``delay_samples`` of input delay, from
+    samples k where velocity[k] and torque[k] were taken together."""
+    y = np.asarray(velocity, dtype=float)
+    u = np.asarray(torque, dtype=float)
+    if y.shape != u.shape or y.ndim != 1:
+        raise ValueError("velocity and torque must be 1-D and of one length")
+    n = delay_samples
+    if not 0 <= n <= MAX_DELAY_SAMPLES:
+        raise ValueError(f"delay must be in 0..{MAX_DELAY_SAMPLES}, got {n}")
+    start = n  # the first k with u[k - n]
+    target = y[start + 1 :]
+    rows = len(target)
+    if rows < 10:
+        raise ValueError(f"too few samples to fit: {rows} rows")
+    phi = np.column_stack((y[start:-1], u[: len(u) - 1 - n][:rows], np.ones(rows)))
+    theta, *_ = np.linalg.lstsq(phi, target, rcond=None)
+    residual = target - phi @ theta
+    dof = max(rows - 3, 1)
+    variance = float(residual @ residual) / dof
+    covariance = variance * np.linalg.pinv(phi.T @ phi)
+    half = tuple(Z95 * math.sqrt(max(float(covariance[i, i]), 0.0)) for i in range(3))
+    return Fit(
+        n,
+        float(theta[0]),
+        float(theta[1]),
+        float(theta[2]),
+        (half[0], half[1], half[2]),
+        math.sqrt(variance),
+        rows,
+    )
+
+
+def ratios(a: float, b: float, d: float, sample_time_s: float) -> Ratios:
+    """The continuous ratios of a sampled (a, b, d) (the exact ZOH inverted)."""
+    if not 0.0 < a < 1.0:
+        raise ValueError(f"a must be in (0, 1) for a motor with friction, got {a!r}")
+    friction = -math.log(a) / sample_time_s  # B/J
+    gain = (1.0 - a) / friction  # (1 - a) / (B/J): b = Kt/J * gain, d = -load/J * gain
+    return Ratios(friction, b / gain, -d / gain)
+
+
+def identify(
+    velocity: Sequence[float], torque: Sequence[float], sample_time_s: float
+) -> Identification:
+    """Fits for every delay 0..3; the best by residual variance."""
+    fits = tuple(fit(velocity, torque, n) for n in range(MAX_DELAY_SAMPLES + 1))
+    best = min(fits, key=lambda f: f.residual_std)
+    return Identification(best, fits, ratios(best.a, best.b, best.d, sample_time_s), sample_time_s)
+
+
+def prbs(samples: int, hold_samples: int, seed: int) -> np.ndarray:
+    """A pseudo-random binary sequence of +-1, each level held ``hold_samples`` (its
+    spectrum flat up to about 1 / (2 hold Ts)); seeded, so that a run is repeatable."""
+    rng = np.random.default_rng(seed)
+    levels = rng.integers(0, 2, size=samples // max(hold_samples, 1) + 1) * 2 - 1
+    return np.repeat(levels, max(hold_samples, 1))[:samples].astype(float)
