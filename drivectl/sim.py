@@ -294,10 +294,10 @@ def _bring_up(
     from drivectl.service.bring_up import BringUp
 
     protocols = [a.controller.protocol for a in axes.axes]
-    if all(p.setup() is None for p in protocols):
-        return
     bus = {"interface": "virtual", "channel": channel}
     with BringUp(bus, protocols) as bring_up:
+        if not bring_up.protocols:
+            return  # none has a setup: no socket opened, nothing to hand on or drop
         for emulator in emulators:
             emulator.attach(bus)
         try:

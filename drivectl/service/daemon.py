@@ -28,6 +28,7 @@ from drivectl.bus_budget import describe
 from drivectl.config import DriveConfig, MachineConfig, bounds_note
 from drivectl.protocols.base import Frame, Note
 from drivectl.service.axes import Axes, Axis
+from drivectl.service.bring_up import BringUp
 from drivectl.service.controller import Controller, Handled
 from drivectl.service.latency import LatencyWindow
 from drivectl.service.realtime import apply_realtime
@@ -339,11 +340,9 @@ class Daemon:
         BringUpError, one line, and no torque was sent.  What the loop's socket received
         meanwhile (boot-up, pre-operational heartbeats) is stale and dropped."""
         protocols = [r.controller.protocol for r in self.runs]
-        if all(p.setup() is None for p in protocols):
-            return
-        from drivectl.service.bring_up import BringUp
-
         with BringUp(self.machine.bus.can, protocols) as bring_up:
+            if not bring_up.protocols:
+                return  # none has a setup: no socket opened, nothing dropped
             bring_up.run_all()
         dropped = 0
         while self.transport.recv(0.0) is not None:
@@ -417,47 +416,14 @@ class Daemon:
     def _write_metrics(self, textfile: Path, interval_s: float) -> None:
         """The counters and gauges to the textfile (``metrics:``); a failure is one line,
         said once (metrics are no part of the loop's safety)."""
-        from drivectl.service.metrics import AxisFigures, BusFigures, Figures, write_textfile
+        from drivectl.service.metrics import figures, write_textfile
 
-        axes = []
-        for r in self.runs:
-            ctl = r.controller
-            window = r.metrics_latency
-            n, p50, p99, peak = window.summary() if window is not None else (0, 0.0, 0.0, 0.0)
-            est = ctl.loop.estimator
-            safety = ctl.safety
-            rejected = dict(ctl.protocol.rejected() + ctl.host.rejected())
-            axes.append(
-                AxisFigures(
-                    r.axis.name,
-                    r.samples,
-                    r.late,
-                    n,
-                    p50,
-                    p99,
-                    peak,
-                    safety.supervisor.state,
-                    safety.fault_code.name,
-                    int(safety.fault_code),
-                    rejected,
-                    (est.a, est.b, est.d),
-                )
-            )
         stats = self.stats
-        transport = self.transport
         load = (stats.busy_s - self._busy_at_metrics) / interval_s
         self._busy_at_metrics = stats.busy_s
-        bus = BusFigures(
-            transport.name,
-            transport.state,
-            load,
-            self.expected_load.share,
-            stats.frames_received,
-            stats.frames_sent,
-            transport.send_failures,
-        )
+        snapshot = figures(self.runs, self.transport, stats, load, self.expected_load.share)
         try:
-            write_textfile(textfile, Figures(tuple(axes), bus))
+            write_textfile(textfile, snapshot)
         except OSError as exc:
             if not self._metrics_failed:
                 self._metrics_failed = True

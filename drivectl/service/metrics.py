@@ -2,21 +2,26 @@
 collector (``metrics: {textfile: PATH, interval: S}``): no listening port, so the hardened
 unit stays as it is.
 
-The daemon hands a ``Figures`` snapshot (typed values, no I/O) to ``write_textfile`` every
-``interval``; prometheus_client's registry turns it into families and writes the file
-atomically (a temporary file renamed over it), so a scrape never reads half a file.
+The daemon hands a ``Figures`` snapshot (``figures``: typed values, no I/O) to
+``write_textfile`` every ``interval``; prometheus_client's registry turns it into families
+and writes the file atomically (a temporary file renamed over it), so a scrape never reads
+half a file.
 Counters are totals since the daemon started; the latency quantiles are over the last
 interval.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from drivectl.core.supervisor import State
 from drivectl.transport import BusState
+
+if TYPE_CHECKING:
+    from drivectl.service.daemon import AxisRun, RunStats
+    from drivectl.transport import Transport
 
 PREFIX = "drivectl"
 
@@ -142,6 +147,50 @@ class _Collector:
             c.add_metric([bus.channel], value)
             counters.append(c)
         yield from (bus_state, load, expected, *counters)
+
+
+def figures(
+    runs: Sequence[AxisRun],
+    transport: Transport,
+    stats: RunStats,
+    load: float,
+    expected_load: float,
+) -> Figures:
+    """The daemon's snapshot: each axis's counters and its controller's state now, the
+    latency window since the last snapshot (which this starts anew), and the bus's."""
+    axes = []
+    for r in runs:
+        ctl = r.controller
+        window = r.metrics_latency
+        n, p50, p99, peak = window.summary() if window is not None else (0, 0.0, 0.0, 0.0)
+        est = ctl.loop.estimator
+        safety = ctl.safety
+        axes.append(
+            AxisFigures(
+                r.axis.name,
+                r.samples,
+                r.late,
+                n,
+                p50,
+                p99,
+                peak,
+                safety.supervisor.state,
+                safety.fault_code.name,
+                int(safety.fault_code),
+                dict(ctl.protocol.rejected() + ctl.host.rejected()),
+                (est.a, est.b, est.d),
+            )
+        )
+    bus = BusFigures(
+        transport.name,
+        transport.state,
+        load,
+        expected_load,
+        stats.frames_received,
+        stats.frames_sent,
+        transport.send_failures,
+    )
+    return Figures(tuple(axes), bus)
 
 
 def render(figures: Figures) -> str:
