@@ -22,7 +22,7 @@ from drivectl.core.blocks import BlockMeans, block_box, to_block
 from drivectl.core.estimators import Estimator, NormalizedGradient
 from drivectl.core.loop import AdaptiveLoop, LoopSettings
 from drivectl.core.reference_model import ReferenceModel
-from drivectl.core.rls import RecursiveLeastSquares, default_covariance
+from drivectl.core.rls import DEFAULT_NOISE_PRIOR, RecursiveLeastSquares, default_covariance
 from drivectl.core.zoh import DiscretePlant, ParameterBox
 from drivectl.emulator.motor import EmulatedDrive
 from drivectl.errors import ConfigError, FrameError
@@ -39,20 +39,55 @@ def make_estimator(cfg: EstimatorConfig, sample_time_s: float) -> Estimator:
         )
     m = cfg.block_samples(sample_time_s)
     if m == 1:
-        return _rls(cfg, sample_time_s, cfg.bounds, cfg.initial)
+        return _rls(cfg, sample_time_s, cfg.bounds, cfg.initial, cfg.initial_spread)
     # the block model is the motor sampled at m Ts: its box from the motor's ranges
     # where the config gives them, else one holding every model of the (a, b, d) box
     period_s = m * sample_time_s
     box = block_box(cfg.bounds, m) if cfg.physical is None else cfg.physical.box(period_s)
-    inner = _rls(cfg, period_s, box, box.project(*to_block(cfg.initial, m)))
+    spread = (
+        None if cfg.initial_spread is None else block_spread(cfg.initial, cfg.initial_spread, m)
+    )
+    inner = _rls(cfg, period_s, box, box.project(*to_block(cfg.initial, m)), spread)
     return BlockMeans(inner, m, cfg.bounds)
 
 
+def block_spread(initial: DiscretePlant, spread: DiscretePlant, m: int) -> DiscretePlant:
+    """The spread of the block model's (A, B, D) from that of (a, b, d): each one's largest
+    change when a, b or d moves by its own spread (a change of a moves all three)."""
+    base = to_block(initial, m)
+    moved = [
+        to_block(
+            DiscretePlant(
+                *(
+                    v + (s if i == j else 0.0)
+                    for j, (v, s) in enumerate(zip(initial, spread, strict=True))
+                )
+            ),
+            m,
+        )
+        for i in range(3)
+    ]
+    return DiscretePlant(*(max(abs(t[c] - base[c]) for t in moved) for c in range(3)))
+
+
 def _rls(
-    cfg: RlsConfig, period_s: float, box: ParameterBox, initial: DiscretePlant
+    cfg: RlsConfig,
+    period_s: float,
+    box: ParameterBox,
+    initial: DiscretePlant,
+    spread: DiscretePlant | None,
 ) -> RecursiveLeastSquares:
+    # P is the estimates' covariance over the noise variance: the spread at the dead zone's
+    # noise level (the noise prior) is P = (spread / dead zone)^2
+    noise = cfg.dead_zone if cfg.dead_zone > 0.0 else DEFAULT_NOISE_PRIOR
+    start = None if spread is None else tuple((s / noise) ** 2 for s in spread)
     return RecursiveLeastSquares(
-        1.0 - period_s / cfg.memory_s, cfg.dead_zone, box, initial, default_covariance(box)
+        1.0 - period_s / cfg.memory_s,
+        cfg.dead_zone,
+        box,
+        initial,
+        default_covariance(box),
+        start,
     )
 
 

@@ -39,7 +39,8 @@ DRIVE_CASES = [
         "gain: 0.55 ",
         "gian: 0.55 ",
         "estimator.gian: expected one of kind, dead_zone, initial, gain, normalization, memory, "
-        "period, bounds, physical_bounds, got unknown key 'gian' (did you mean 'gain'?)",
+        "period, bounds, physical_bounds, initial_spread, got unknown key 'gian' (did you mean "
+        "'gain'?)",
     ),
     (
         "normalization: 1.0 ",
@@ -470,3 +471,35 @@ def test_the_estimator_config_is_tagged_by_its_kind(tmp_path: Path) -> None:
     assert with_kind(rls, "normalized_gradient") == ng  # the same box, start and dead zone
     assert with_kind(ng, "rls") == rls
     assert with_kind(rls, "rls") is rls
+
+
+def test_initial_spread_is_rls_only_and_each_spread_positive(tmp_path: Path) -> None:
+    spread = "  initial_spread: {a: 0.001, b: 0.002, d: 0.004}\n"
+    anchor = "  initial: {inertia: 0.02"
+    path = _shipped_with(tmp_path, anchor, spread + anchor)
+    est = load_drive_config(path).estimator
+    assert est.kind == "rls"
+    assert est.initial_spread == (0.001, 0.002, 0.004)
+    assert load_drive_config(ROOT / "config/drive.yaml").estimator.initial_spread is None
+    bad = _shipped_with(tmp_path, anchor, spread.replace("b: 0.002", "b: 0") + anchor)
+    with pytest.raises(ConfigError, match=r"estimator\.initial_spread\.b: expected a number > 0"):
+        load_drive_config(bad)
+    ng = path.read_text().replace("kind: rls ", "kind: normalized_gradient ", 1)
+    path.write_text(ng)
+    with pytest.raises(ConfigError, match=r"initial_spread: expected no initial_spread \(kind rls"):
+        load_drive_config(path)
+
+
+def test_the_block_models_spread_follows_the_motor() -> None:
+    from drivectl.build import block_spread
+    from drivectl.core.blocks import to_block
+    from drivectl.core.zoh import DiscretePlant
+
+    theta = DiscretePlant(*discretize(0.02, 0.08, 0.5, 0.04, 0.001))
+    spread = DiscretePlant(1e-6, 1e-4, 1e-5)
+    assert block_spread(theta, spread, 1) == pytest.approx(tuple(spread))
+    six = block_spread(theta, spread, 6)
+    base = to_block(theta, 6)
+    b_moved = to_block(DiscretePlant(theta.a, theta.b + spread.b, theta.d), 6)
+    assert six.b >= abs(b_moved.b - base.b) > 5 * spread.b  # a block holds about 6 samples
+    assert all(s > 0.0 for s in six)

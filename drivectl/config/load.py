@@ -128,6 +128,7 @@ def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
             "period",
             "bounds",
             "physical_bounds",
+            "initial_spread",
         ),
     )
     kind = EstimatorKind(node["kind"].choice(tuple(EstimatorKind)))
@@ -135,6 +136,8 @@ def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
         for key in ("gain", "normalization"):
             if key not in node:
                 raise node.fail(f"{key} (kind normalized_gradient needs it)", f"no {key}")
+        if "initial_spread" in node:
+            raise node["initial_spread"].fail("no initial_spread (kind rls takes it)", "one")
     # every key is checked, whatever the kind (a config may list both kinds' settings)
     gain = node["gain"].number(gt=0.0, lt=2.0) if "gain" in node else None
     normalization = node["normalization"].number(gt=0.0) if "normalization" in node else None
@@ -147,9 +150,10 @@ def _estimator(node: Node, sample_time_s: float) -> EstimatorConfig:
         given = {"gain": gain, "normalization": normalization}
         ng = {k: v for k, v in given.items() if v is not None}  # the rest: the defaults
         return GradientConfig(dead_zone, initial, box, physical, **ng)
+    spread = _spread(node["initial_spread"]) if "initial_spread" in node else None
     given = {"memory_s": memory_s, "period_s": period_s}
     rls = {k: v for k, v in given.items() if v is not None}
-    return RlsConfig(dead_zone, initial, box, physical, **rls)
+    return RlsConfig(dead_zone, initial, box, physical, initial_spread=spread, **rls)
 
 
 PHYSICAL_KEYS = ("inertia", "viscous_friction", "torque_constant", "load_torque")
@@ -195,6 +199,12 @@ def _initial(
                 f"{value!r}",
             )
     return initial
+
+
+def _spread(node: Node) -> DiscretePlant:
+    """``initial_spread``: how far each of the initial a, b, d may be off (each > 0)."""
+    node.keys(required=("a", "b", "d"))
+    return DiscretePlant(*(node[k].number(gt=0.0) for k in ("a", "b", "d")))
 
 
 def _theta(node: Node) -> DiscretePlant:

@@ -53,6 +53,9 @@ class RlsConfig:
     physical: PhysicalRanges | None = None
     memory_s: float = 10.0  # forgetting = 1 - period / memory
     period_s: float = 0.01  # regress on means of blocks this long (at most 6 samples)
+    # how far the initial estimate may be off (one spread per a, b, d, at the dead zone's
+    # noise level: drivectl identify's 95 % half-widths); None: the box's (a guess)
+    initial_spread: DiscretePlant | None = None
     kind: ClassVar[EstimatorKind] = EstimatorKind.RLS
 
     def block_samples(self, sample_time_s: float) -> int:

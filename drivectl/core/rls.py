@@ -78,6 +78,7 @@ EXCITE_Z2 = 4.0  # the twin's evidence counts where y's spread exceeds this many
 RENEWED_Z2 = 5.0  # ... and at a renewed detection, this much of it makes the twin take over
 KEEP, JUMPED, SKIP = 0, 1, 2  # what the screening of a sample says
 TRACE_FLOOR = 1e-7  # the least trace(P), relative to the initial one
+DEFAULT_NOISE_PRIOR = 0.01  # rad/s: the noise scale's prior without a dead zone
 PRIOR_WEIGHT = 1e-4  # the initial guess counts as this fraction of one sample's information
 
 
@@ -122,7 +123,11 @@ class RecursiveLeastSquares:
         box: ParameterBox,
         initial: DiscretePlant,
         initial_covariance: tuple[float, float, float],
+        start_covariance: tuple[float, ...] | None = None,
     ) -> None:
+        """``initial_covariance``: P at the start and after a reset, and its trace the
+        bound; ``start_covariance``: P at the start instead, where the initial estimate is
+        known better than the box says (drivectl identify's fit), each at most the other's."""
         if not 0.0 < forgetting <= 1.0:
             raise ValueError(f"forgetting must be in (0, 1], got {forgetting!r}")
         if not dead_zone >= 0.0:
@@ -138,10 +143,16 @@ class RecursiveLeastSquares:
         pa, pb, pd = initial_covariance
         self._p0 = [pa, 0.0, 0.0, pb, 0.0, pd]
         self._p = list(self._p0)
+        if start_covariance is not None:
+            pairs = zip(start_covariance, initial_covariance, strict=True)
+            sa, sb, sd = (min(s, p) for s, p in pairs)
+            if not (sa > 0.0 and sb > 0.0 and sd > 0.0):
+                raise ValueError(f"start covariance must be > 0, got {start_covariance!r}")
+            self._p = [sa, 0.0, 0.0, sb, 0.0, sd]
         self.trace_max = pa + pb + pd
         self.trace_min = TRACE_FLOOR * self.trace_max
         # the measurement noise: a floor from the dead zone (set just above the noise)
-        prior = dead_zone if dead_zone > 0.0 else 0.01  # rad/s: the noise scale's prior
+        prior = dead_zone if dead_zone > 0.0 else DEFAULT_NOISE_PRIOR
         self._sigma2_floor = (prior / 10.0) ** 2
         self._sigma2 = prior**2
         self._power = 0.0  # a short average of eps^2

@@ -240,3 +240,33 @@ def test_estimates_stay_finite_in_the_box_and_p_positive_definite(
         assert BOX.contains(*est.theta)
         eigen = np.linalg.eigvalsh(covariance(est))
         assert eigen.min() > 0.0 and np.all(np.isfinite(eigen))
+
+
+def test_a_start_covariance_keeps_a_known_estimate_at_rest_and_the_box_bounds_p() -> None:
+    """At rest (the load's torque held) hardly more than b u + d is observed: an encoder
+    quantum of error moves b far with the box's P, hardly with the P of a fitted estimate;
+    the trace bound and a reset stay the box's."""
+    box_p = default_covariance(BOX)
+    spread = (1e-4, 1e-3, 1e-3)  # (spread / noise)^2: the fit's at the noise level
+    start = tuple((s / 0.015) ** 2 for s in spread)
+    for p0, most in ((None, math.inf), (start, 0.01)):
+        est = RecursiveLeastSquares(0.998, 0.015, BOX, TRUE, box_p, p0)
+        rng = random.Random(4)
+        y = y_meas = 0.0
+        for _ in range(50):  # a second at 20 ms: process noise, a 0.01 rad/s encoder
+            u = -TRUE.d / TRUE.b - 2.0 * y_meas  # holding the load, as the loop does at rest
+            y = TRUE.a * y + TRUE.b * u + TRUE.d + rng.gauss(0.0, 0.001)
+            seen = round((y + rng.gauss(0.0, 0.004)) / 0.01) * 0.01
+            est.update(y_meas, u, seen)
+            y_meas = seen
+        moved = abs(est.b - TRUE.b)
+        if p0 is None:
+            assert moved > 0.05  # the box's guess: the data at rest pull b away
+        else:
+            assert moved < most
+            assert covariance(est).trace() <= est.trace_max
+            assert est.trace_max == pytest.approx(sum(box_p))
+            est.reset(TRUE)
+            assert est.covariance == [box_p[0], 0.0, 0.0, box_p[1], 0.0, box_p[2]]
+    with pytest.raises(ValueError, match="start covariance must be > 0"):
+        RecursiveLeastSquares(0.998, 0.015, BOX, TRUE, box_p, (0.0, 1.0, 1.0))
