@@ -20,12 +20,12 @@ from typing import Any
 import numpy as np
 
 from drivectl.build import make_emulator, make_links
-from drivectl.config import DriveConfig, MachineConfig, Scenario
+from drivectl.config import DriveConfig, MachineConfig, RlsConfig, Scenario
 from drivectl.core.estimators import Estimator
 from drivectl.emulator.motor import EmulatedDrive, Truth
 from drivectl.errors import ConfigError
 from drivectl.service.axes import Axes, Axis
-from drivectl.service.controller import Handled, Sample
+from drivectl.service.controller import Experiment, Handled, Sample
 from drivectl.service.reference_source import ProfileReference
 from drivectl.sim_record import RunRecord
 from drivectl.transport import CanLog, Transport, unique_virtual_channel
@@ -64,10 +64,13 @@ def check_compatible(scenario: Scenario, drive: DriveConfig) -> None:
 
 
 def with_scenario_estimate(scenario: Scenario, drive: DriveConfig) -> DriveConfig:
-    """The drive config with the scenario's ``initial_estimate``, if it has one."""
+    """The drive config with the scenario's ``initial_estimate``, if it has one (and without
+    the config's ``initial_spread``: that told how sure the config's own initial was)."""
     if scenario.initial_estimate is None:
         return drive
     estimator = dataclasses.replace(drive.estimator, initial=scenario.initial_estimate)
+    if isinstance(estimator, RlsConfig):
+        estimator = dataclasses.replace(estimator, initial_spread=None)
     return dataclasses.replace(drive, estimator=estimator)
 
 
@@ -145,6 +148,7 @@ def simulate_axes(
     csv_paths: Sequence[Path | None] | None = None,
     latency_s: float = 0.0,
     can_log: Path | None = None,
+    experiments: Sequence[Experiment | None] | None = None,
 ) -> tuple[SimResult, ...]:
     """Every axis on one virtual bus and one clock, each at its own sample times; the
     instants of all axes in time order (ties: the axes' order).  At axis i's instant t:
@@ -152,7 +156,8 @@ def simulate_axes(
     by id), the timeouts of axis i, the drive side every frame queued, then axis i's motor
     advances.  ``seed``: instead of the scenarios' (axis i's ``seed`` + i).  ``can_log``:
     every frame the controller side received and sent, at its simulated time (the
-    daemon's ``can_log``; what ``drivectl replay`` reads)."""
+    daemon's ``can_log``; what ``drivectl replay`` reads).  ``experiments``: per axis, the
+    command's source while it runs (``drivectl identify``)."""
     n_axes = len(pairs)
     for scenario, drive in pairs:
         check_compatible(scenario, drive)
@@ -165,7 +170,7 @@ def simulate_axes(
         ProfileReference(sc.reference, sc.sample_time_s, d.control.input_delay_samples)
         for sc, d in pairs
     ]
-    axes = Axes(machine, links, references, estimators)
+    axes = Axes(machine, links, references, estimators, experiments)
     emulators = [
         make_emulator(sc, d, latch=latch, start_enabled=True, seed=sd)
         for (sc, d), sd in zip(pairs, seeds, strict=True)

@@ -13,6 +13,9 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+import numpy.typing as npt
+
+Samples = Sequence[float] | npt.NDArray[np.float64]
 
 MAX_DELAY_SAMPLES = 3
 Z95 = 1.96
@@ -43,9 +46,10 @@ class Identification(NamedTuple):
     sample_time_s: float
 
 
-def fit(velocity: Sequence[float], torque: Sequence[float], delay_samples: int) -> Fit:
+def fit(velocity: Samples, torque: Samples, delay_samples: int) -> Fit:
     """The least-squares (a, b, d) of the model with ``delay_samples`` of input delay, from
-    samples k where velocity[k] and torque[k] were taken together."""
+    samples k where velocity[k] and torque[k] were taken together; a row with a nan in it
+    (a sample that did not come) is left out."""
     y = np.asarray(velocity, dtype=float)
     u = np.asarray(torque, dtype=float)
     if y.shape != u.shape or y.ndim != 1:
@@ -55,10 +59,13 @@ def fit(velocity: Sequence[float], torque: Sequence[float], delay_samples: int) 
         raise ValueError(f"delay must be in 0..{MAX_DELAY_SAMPLES}, got {n}")
     start = n  # the first k with u[k - n]
     target = y[start + 1 :]
+    phi = np.column_stack((y[start:-1], u[: len(u) - 1 - n][: len(target)], np.ones(len(target))))
+    keep = np.isfinite(target) & np.isfinite(phi).all(axis=1)
+    target = target[keep]
+    phi = phi[keep]
     rows = len(target)
     if rows < 10:
         raise ValueError(f"too few samples to fit: {rows} rows")
-    phi = np.column_stack((y[start:-1], u[: len(u) - 1 - n][:rows], np.ones(rows)))
     theta, *_ = np.linalg.lstsq(phi, target, rcond=None)
     residual = target - phi @ theta
     dof = max(rows - 3, 1)
@@ -77,17 +84,18 @@ def fit(velocity: Sequence[float], torque: Sequence[float], delay_samples: int) 
 
 
 def ratios(a: float, b: float, d: float, sample_time_s: float) -> Ratios:
-    """The continuous ratios of a sampled (a, b, d) (the exact ZOH inverted)."""
-    if not 0.0 < a < 1.0:
-        raise ValueError(f"a must be in (0, 1) for a motor with friction, got {a!r}")
-    friction = -math.log(a) / sample_time_s  # B/J
-    gain = (1.0 - a) / friction  # (1 - a) / (B/J): b = Kt/J * gain, d = -load/J * gain
-    return Ratios(friction, b / gain, -d / gain)
+    """The continuous ratios of a sampled (a, b, d) (the exact ZOH inverted); a = 1 is a
+    motor without friction, and a fit a little over 1 (a motor with hardly any) gives a
+    small negative B/J, as the data say."""
+    if not a > 0.0:
+        raise ValueError(f"a must be > 0, got {a!r}")
+    x = -math.log(a)  # B Ts / J
+    # b = Kt/J * gain and d = -load/J * gain, gain = Ts (1 - exp(-x)) / x (Ts at x = 0)
+    gain = sample_time_s * (1.0 - 0.5 * x if abs(x) < 1e-8 else -math.expm1(-x) / x)
+    return Ratios(x / sample_time_s, b / gain, -d / gain)
 
 
-def identify(
-    velocity: Sequence[float], torque: Sequence[float], sample_time_s: float
-) -> Identification:
+def identify(velocity: Samples, torque: Samples, sample_time_s: float) -> Identification:
     """Fits for every delay 0..3; the best by residual variance."""
     fits = tuple(fit(velocity, torque, n) for n in range(MAX_DELAY_SAMPLES + 1))
     best = min(fits, key=lambda f: f.residual_std)
@@ -100,3 +108,16 @@ def prbs(samples: int, hold_samples: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     levels = rng.integers(0, 2, size=samples // max(hold_samples, 1) + 1) * 2 - 1
     return np.repeat(levels, max(hold_samples, 1))[:samples].astype(float)
+
+
+def free_run(f: Fit, torque: Samples, y0: float) -> np.ndarray:
+    """The fitted model driven by the recorded torque alone from y0 (no measurement
+    after the first): how well it explains the run, the fit plot's check."""
+    u = np.asarray(torque, dtype=float)
+    y = np.empty(len(u))
+    y[0] = y0
+    n = f.delay_samples
+    for k in range(len(u) - 1):
+        applied = u[k - n] if k >= n and math.isfinite(u[k - n]) else 0.0
+        y[k + 1] = f.a * y[k] + f.b * applied + f.d
+    return y

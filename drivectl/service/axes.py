@@ -21,7 +21,7 @@ from drivectl.config import DriveConfig, MachineConfig
 from drivectl.config.service import SafetyGroup
 from drivectl.core.estimators import Estimator
 from drivectl.protocols.base import Note, Severity
-from drivectl.service.controller import Controller, Handled
+from drivectl.service.controller import Controller, Experiment, Handled
 from drivectl.service.reference_source import ReferenceSource
 
 ReferenceFactory = Callable[[DriveConfig], ReferenceSource]
@@ -49,15 +49,18 @@ class Axes:
         links: Sequence[Link],
         references: Sequence[ReferenceSource],
         estimators: Sequence[Estimator | None] | None = None,
+        experiments: Sequence[Experiment | None] | None = None,
     ) -> None:
-        """``links``: ``build.make_links(machine)``; ``references`` and ``estimators``: one
-        per axis, in ``machine.axes``'s order (``estimators``: the simulator's seam)."""
+        """``links``: ``build.make_links(machine)``; ``references``, ``estimators`` and
+        ``experiments``: one per axis, in ``machine.axes``'s order (``estimators``: the
+        simulator's seam; ``experiments``: identify's)."""
         n = len(machine.axes)
         chosen = list(estimators) if estimators is not None else [None] * n
+        runs = list(experiments) if experiments is not None else [None] * n
         self.axes: tuple[Axis, ...] = tuple(
-            Axis(i, drive, Controller(drive, protocol, host, reference, estimator))
-            for i, (drive, (protocol, host), reference, estimator) in enumerate(
-                zip(machine.axes, links, references, chosen, strict=True)
+            Axis(i, drive, Controller(drive, protocol, host, reference, estimator, experiment))
+            for i, (drive, (protocol, host), reference, estimator, experiment) in enumerate(
+                zip(machine.axes, links, references, chosen, runs, strict=True)
             )
         )
         self.route: dict[int, Axis] = {

@@ -15,12 +15,17 @@ INIT) the controller asks the protocol to enable the drive (``enable: on_start``
 (``Safety``) chooses each sample's command: the adaptive law, the PI fallback, the stop
 ramp, or zero torque; a transition to SAFE_STOP or FAULT sends the protocol's disable
 frames at once.
+
+An ``Experiment`` (identify's excitation, ``core.excitation``) chooses the command instead
+of the adaptive law and the PI while the supervisor lets the axis run (ADAPTIVE, FALLBACK),
+and hears what went out; every stop path stays the supervisor's; when it is ``finished``
+the axis stops as on a stop request (the ramp).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 from drivectl.build import make_loop
 from drivectl.codec import ControllerStatus
@@ -84,6 +89,17 @@ class Sample(NamedTuple):
     excitation: float  # smallest eigenvalue of the windowed information matrix
 
 
+class Experiment(Protocol):
+    """A run that chooses the command while the axis runs and records what was sent."""
+
+    @property
+    def finished(self) -> bool: ...
+
+    def command(self, k: int, y: float) -> float: ...
+
+    def sent(self, k: int, y: float, u: float, state: State, lost: int) -> None: ...
+
+
 class Handled(NamedTuple):
     """What one call did: the frames to send now (in order), the sample it made (a feedback
     event the loop stepped on) or None, what is worth a log line, and the transition by
@@ -103,6 +119,7 @@ class Controller:
     __slots__ = (
         "_ahead",
         "_estop_on_fault",
+        "_experiment",
         "_notes",
         "_on_setpoint",
         "_period",
@@ -130,9 +147,11 @@ class Controller:
         host: HostLink,
         reference: ReferenceSource,
         estimator: Estimator | None = None,
+        experiment: Experiment | None = None,
     ) -> None:
         """``estimator``: instead of the one ``drive.estimator`` describes (a tool's seam:
-        tools/compare_estimators.py runs the oracle through the same path)."""
+        tools/compare_estimators.py runs the oracle through the same path); ``experiment``:
+        the command's source while the axis runs (``drivectl identify``)."""
         self.drive = drive
         self.protocol = protocol
         # the per-sample pair, bound once (a call through the Protocol type looks the
@@ -155,6 +174,7 @@ class Controller:
         self._status_every = max(1, round(1.0 / (drive.service.status_rate_hz * self.ts)))
         self._status_countdown = 0
         self._stopped: Transitioned | None = None
+        self._experiment = experiment
 
     @property
     def running(self) -> bool:
@@ -214,6 +234,9 @@ class Controller:
         if period is not None:
             self._check_period(period)
         want = self.reference.enable_request if self._on_setpoint else True
+        experiment = self._experiment
+        if experiment is not None and experiment.finished:
+            want = False
         supervisor = safety.supervisor
         state = supervisor.state
         if state is INIT:
@@ -245,9 +268,13 @@ class Controller:
         if stopped:
             self.loop.override(0.0)
             u = 0.0
-        else:
+        elif experiment is None:
             u = safety.shape_command(res, r, y)
+        else:
+            u = safety.shape_command(res, r, y, experiment.command(k, y))
         state = supervisor.state
+        if experiment is not None:
+            experiment.sent(k, y, u, state, fb.lost)
         if not (safety.reports and self._torque_off(out, now_s)):
             out.append(self._torque(u))
         sample = new_record(

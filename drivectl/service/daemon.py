@@ -19,6 +19,7 @@ import os
 import threading
 import time
 from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,7 +30,7 @@ from drivectl.config import DriveConfig, MachineConfig, bounds_note
 from drivectl.protocols.base import Frame, Note
 from drivectl.service.axes import Axes, Axis
 from drivectl.service.bring_up import BringUp
-from drivectl.service.controller import Controller, Handled
+from drivectl.service.controller import Controller, Experiment, Handled
 from drivectl.service.latency import LatencyWindow
 from drivectl.service.realtime import apply_realtime
 from drivectl.service.reference_source import make_reference
@@ -98,7 +99,9 @@ class Daemon:
         transport: Transport | None = None,
         stop: threading.Event | None = None,
         notifier: Notifier | None = None,
+        experiments: Sequence[Experiment | None] | None = None,
     ) -> None:
+        """``experiments``: per axis, the command's source while it runs (identify's)."""
         machine = config if isinstance(config, MachineConfig) else _one_axis(config)
         self.machine = machine
         links = make_links(machine)
@@ -107,7 +110,7 @@ class Daemon:
             make_reference(d.service.reference, d.sample_time_s, d.control.input_delay_samples)
             for d in machine.axes
         ]
-        self.axes = Axes(machine, links, references)
+        self.axes = Axes(machine, links, references, experiments=experiments)
         several = len(machine.axes) > 1
         self.runs = tuple(AxisRun(a, f"axis {a.name}: " if several else "") for a in self.axes.axes)
         self.transport = transport or Transport.open(machine.bus.can, self.axes.receive_ids)
@@ -126,7 +129,9 @@ class Daemon:
     def running(self) -> bool:
         return any(r.controller.running for r in self.runs)
 
-    def run(self, duration_s: float | None = None) -> int:
+    def run(self, duration_s: float | None = None, until: Callable[[], bool] | None = None) -> int:
+        """The loop, until the stop flag, ``duration_s``, or ``until()`` (asked once per
+        iteration) is true; then the shutdown's frames."""
         bus = self.machine.bus
         if bus.realtime.any:  # (before any file is opened: a refusal is one line, exit 1)
             log.info("real-time: %s", ", ".join(apply_realtime(bus.realtime, self.machine.source)))
@@ -168,6 +173,8 @@ class Daemon:
             while not self.stop.is_set():
                 now = monotonic()
                 if duration_s is not None and now - start >= duration_s:
+                    break
+                if until is not None and until():
                     break
                 if watchdog.due(now, stats.samples, self.running):
                     notifier.watchdog()

@@ -260,13 +260,19 @@ class Safety:
         if self.state is ADAPTIVE:
             self.fire(Trigger.DISTRUST, FaultCode.DELAY_MISMATCH)
 
-    def shape_command(self, res: StepResult, reference: float, y: float) -> float:
-        """The command to send for this sample, given the adaptive law's candidate."""
+    def shape_command(
+        self, res: StepResult, reference: float, y: float, chosen: float | None = None
+    ) -> float:
+        """The command to send for this sample, given the adaptive law's candidate;
+        ``chosen``: an experiment's command instead of the law's and the PI's while the axis
+        runs (ADAPTIVE or FALLBACK), within the same torque and rate limits."""
         before = self.supervisor.state
         self._monitor(res, reference, y)
         state = self.supervisor.state
         u_prev = self._u_prev_sent
-        if state is ADAPTIVE and before is not FALLBACK:
+        if chosen is not None and (state is ADAPTIVE or state is FALLBACK):
+            u = shape(chosen, u_prev, self._limit, self._max_step)
+        elif state is ADAPTIVE and before is not FALLBACK:
             u = res.command
         elif state is FALLBACK or state is ADAPTIVE:
             # (back in ADAPTIVE this very sample: the law's candidate was computed with the

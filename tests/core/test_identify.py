@@ -82,8 +82,15 @@ def test_bad_input_is_refused() -> None:
         fit([0.0] * 20, [0.0] * 20, 4)
     with pytest.raises(ValueError, match="too few samples"):
         fit([0.0] * 8, [0.0] * 8, 0)
-    with pytest.raises(ValueError, match="a must be in"):
-        ratios(1.0, 0.1, 0.0, TS)
+    with pytest.raises(ValueError, match="a must be > 0"):
+        ratios(0.0, 0.1, 0.0, TS)
+
+
+def test_a_motor_without_friction_has_b_over_ts_per_unit() -> None:
+    r = ratios(1.0, 0.1, -0.01, TS)
+    assert r.friction_per_inertia_1_s == 0.0
+    assert r.torque_constant_per_inertia == pytest.approx(0.1 / TS)
+    assert r.load_per_inertia_rad_s2 == pytest.approx(0.01 / TS)
 
 
 def test_prbs_is_seeded_and_held() -> None:

@@ -33,7 +33,9 @@ STEP = ReferenceProfile((Segment(float("inf"), Constant(5.0)),))
 
 
 class Wire:
-    def __init__(self, drive: DriveConfig = DRIVE, setpoints: bool = False) -> None:
+    def __init__(
+        self, drive: DriveConfig = DRIVE, setpoints: bool = False, experiment: object = None
+    ) -> None:
         self.drive_side = DrivectlProfile(LAYOUTS, 1)
         ref = (
             SetpointReference(drive.service.reference)
@@ -41,7 +43,8 @@ class Wire:
             else ProfileReference(STEP, 0.02, drive.control.input_delay_samples)
         )
         self.protocol = DrivectlProtocol(DrivectlProfile(LAYOUTS, 1))
-        self.ctl = Controller(drive, self.protocol, HostLink(DrivectlProfile(LAYOUTS, 1)), ref)
+        host = HostLink(DrivectlProfile(LAYOUTS, 1))
+        self.ctl = Controller(drive, self.protocol, host, ref, experiment=experiment)  # type: ignore[arg-type]
         self.host = DrivectlProfile(LAYOUTS, 1)
         self.samples: list[Sample] = []  # what the feedback frames made, in order
         self.notes: list[Note] = []  # every note of every call, in order
@@ -298,3 +301,84 @@ def test_a_drive_sending_at_another_rate_than_sample_time_is_said_once() -> None
     assert [n for n in w.texts(Severity.INFO) if "feedback frames" in n] == [
         "feedback frames every 20.4 ms again"
     ]
+
+
+class Scripted:
+    """An experiment of its own (the seam's second implementation): a fixed command per k,
+    finished after ``until``; it keeps what the controller says went out."""
+
+    def __init__(self, commands: dict[int, float], until: int = 10_000) -> None:
+        self.commands = commands
+        self.until = until
+        self.record: list[tuple[int, float, State]] = []
+
+    @property
+    def finished(self) -> bool:
+        return bool(self.record) and self.record[-1][0] + 1 >= self.until
+
+    def command(self, k: int, y: float) -> float:
+        return self.commands.get(k, 0.25)
+
+    def sent(self, k: int, y: float, u: float, state: State, lost: int) -> None:
+        self.record.append((k, u, state))
+
+
+def test_an_experiment_chooses_the_command_while_the_axis_runs() -> None:
+    exp = Scripted({1: 1.5, 2: -7.0})
+    w = Wire(experiment=exp)
+    torques = [w.feed(1.0, t=0.02 * i)[0].torque_nm for i in range(4)]
+    # not the law's command (which would push towards 5 rad/s): the experiment's, within
+    # the torque limit (5)
+    assert torques == pytest.approx([0.25, 1.5, -5.0, 0.25], abs=1e-6)
+    assert [(k, s) for k, _, s in exp.record] == [(k, State.ADAPTIVE) for k in range(4)]
+    assert [u for _, u, _ in exp.record] == pytest.approx(torques, abs=1e-6)
+    # the loop and the supervisor know what went out (the regressor, a later stop ramp)
+    assert w.ctl.loop.last_command == pytest.approx(0.25)
+
+
+def test_an_experiments_command_obeys_the_rate_limit() -> None:
+    rated = dataclasses.replace(
+        DRIVE, control=dataclasses.replace(DRIVE.control, torque_rate_limit_per_s=10.0)
+    )
+    w = Wire(rated, experiment=Scripted({k: 4.0 for k in range(5)}))
+    torques = [w.feed(1.0, t=0.02 * i)[0].torque_nm for i in range(4)]
+    assert torques == pytest.approx([0.2, 0.4, 0.6, 0.8], abs=1e-6)  # 10/s x 20 ms per sample
+
+
+def test_every_stop_path_stays_the_supervisors_under_an_experiment() -> None:
+    w = Wire(experiment=Scripted({}, until=10_000))
+    w.feed(1.0, t=0.0)
+    (cmd,) = w.feed(1.0, t=0.02, fault=True)  # the drive's fault: SAFE_STOP, zero torque
+    assert w.ctl.safety.state is State.SAFE_STOP
+    assert (cmd.torque_nm, cmd.enable) == (0.0, False)
+    fast = Wire(experiment=Scripted({}))
+    fast.feed(1.0, t=0.0)
+    fast.feed(105.0, t=0.02)  # over max_speed (100): the stop ramp, not the experiment
+    assert fast.ctl.safety.state is State.STOPPING
+    ramp = [fast.feed(105.0, t=0.04 + 0.02 * i)[0].torque_nm for i in range(10)]
+    # the ramp's PI brakes more and more (the motor keeps its speed here); the experiment
+    # asked for +0.25 every sample
+    assert ramp[0] < 0.25 and ramp[-1] < 0.0 and ramp == sorted(ramp, reverse=True)
+    late = Wire(experiment=Scripted({}))
+    late.feed(1.0, t=0.0)
+    out, _, _, _ = late.ctl.tick(0.1)  # feedback timeout: zero torque from tick
+    assert late.ctl.safety.state is State.SAFE_STOP
+    assert late.drive_side.decode_command(*out[0]).torque_nm == 0.0
+
+
+def test_a_finished_experiment_stops_the_axis_by_its_ramp() -> None:
+    exp = Scripted({}, until=3)
+    w = Wire(experiment=exp)
+    for i in range(3):
+        w.feed(2.0, t=0.02 * i)
+    assert exp.finished and w.ctl.safety.state is State.ADAPTIVE
+    w.feed(2.0, t=0.06)
+    assert w.ctl.safety.state is State.STOPPING
+    y = 2.0
+    for k in range(200):
+        w.feed(y, t=0.08 + 0.02 * k)
+        y *= 0.9
+        if w.ctl.safety.state is State.SAFE_STOP:
+            break
+    assert w.ctl.safety.state is State.SAFE_STOP
+    assert w.ctl.safety.fault_code is FaultCode.STOP_REQUESTED
