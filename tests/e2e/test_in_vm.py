@@ -31,8 +31,8 @@ def test_e2e_suite_in_the_vm() -> None:
         result = vm.run_in_vm(
             f"{sys.executable} -m pytest -q -p no:cacheprovider tests/e2e/test_vcan.py "
             "tests/e2e/test_vcan_odrive.py tests/e2e/test_vcan_axes.py "
-            "tests/e2e/test_vcan_cia402.py",
-            timeout_s=900,
+            "tests/e2e/test_vcan_cia402.py tests/e2e/test_vcan_identify.py",
+            timeout_s=1800,  # (about 15 minutes on a busy day here: TCG)
             env={"CI": os.environ.get("CI", "")},
         )
     except vm.Unavailable as exc:

@@ -36,6 +36,19 @@ def truth_of(tmp_path: Path, name: str) -> list[dict[str, str]]:
     return list(csv.DictReader((tmp_path / f"truth-{name}.csv").open()))
 
 
+def plateau_error(rows: list[dict[str, str]]) -> float:
+    """Mean |speed - 6| over 4 to 7.5 s of the reference's time (its 6 rad/s plateau runs
+    from 2 to 8 s), which starts when the daemon finds the drive enabled: in the VM that
+    is seconds after the emulator's first row at times, so the window starts there."""
+    start = next(float(r["time_s"]) for r in rows if r["enabled"] == "1")
+    plateau = [
+        abs(float(r["velocity"]) - 6.0)
+        for r in rows
+        if start + 4.0 <= float(r["time_s"]) < start + 7.5
+    ]
+    return sum(plateau) / len(plateau)
+
+
 def wait_until_both_run(log: Path) -> None:
     for name in AXES:
         wait_for(log, f"axis {name}: drive enabled: adaptive loop running")
@@ -47,7 +60,10 @@ def test_two_axes_track_then_sigterm_leaves_zero_torque_on_both(vcan0: str, tmp_
         process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon,
     ):
         wait_for(tmp_path / "daemon.txt", "warmed up:")
-        args = emulate_both(vcan0, tmp_path / "truth.csv", "9")
+        args = emulate_both(vcan0, tmp_path / "truth.csv", "12")
+        # room for the VM's stalls (TCG: a first sample 60 to 80 ms late on a busy host)
+        # in the drives' command watchdogs: this test is about tracking and the stop
+        args += ["--watchdog-timeout", "0.3"]
         with process(args, tmp_path / "emulator.txt") as emulator:
             wait_until_both_run(tmp_path / "daemon.txt")
             assert emulator.wait(120) == 0
@@ -62,10 +78,11 @@ def test_two_axes_track_then_sigterm_leaves_zero_torque_on_both(vcan0: str, tmp_
     for name, node in AXES.items():
         # the reference's 6 rad/s plateau (2 to 8 s of the loop's time): followed
         rows = truth_of(tmp_path, name)
-        plateau = [abs(float(r["velocity"]) - 6.0) for r in rows if 4.0 <= float(r["time_s"]) < 7.5]
-        mean = sum(plateau) / len(plateau)
+        mean = plateau_error(rows)
         print(f"axis {name}: plateau mean |speed - reference| {mean:.4f} rad/s")
-        assert mean < 0.5, name
+        status = [ln for ln in log.splitlines() if "status:" in ln or "supervisor" in ln]
+        start = next(r["time_s"] for r in rows if r["enabled"] == "1")
+        assert mean < 0.5, "\n".join([f"{name}: enabled at {start} s", *status[-12:]])
         # a third process saw each axis's last commands: zero torque, enable off, twice
         drive = DrivectlProfile(LAYOUTS, node)
         commands = [
@@ -91,12 +108,18 @@ def test_sigkill_of_the_daemon_trips_both_drive_watchdogs(vcan0: str, tmp_path: 
     assert text.count("watchdog tripped") == 2
 
 
+VM_SAMPLE_TIME = "0.02"
+
+
 def odrive_pair(tmp_path: Path, channel: str) -> Path:
     """config/odrive-two-axes.yaml on ``channel``, its DBCs by absolute path, and room for the
-    VM's stalls (TCG: 100 ms and more at times) in the feedback and heartbeat timeouts."""
+    VM's stalls (TCG: 100 ms and more at times) in the feedback and heartbeat timeouts; at
+    50 Hz instead of 100 (under TCG two axes at 100 Hz fell 2 to 7 periods behind at p99
+    on a busy host, and tracking with them)."""
     doc = yaml.safe_load((ROOT / "config/odrive-two-axes.yaml").read_text())
     doc["can"]["channel"] = channel
     for axis in doc["axes"]:
+        axis["sample_time"] = float(VM_SAMPLE_TIME)
         axis["wire"]["dbc"] = str(ROOT / "config/odrive-cansimple-0.6.dbc")
         axis["wire"]["heartbeat_timeout"] = 1.0
         axis["host"]["dbc"] = str(ROOT / "config/drivectl.dbc")
@@ -110,8 +133,11 @@ def test_the_two_axes_of_an_odrive_run_to_sigterm_and_are_left_idle(
     vcan0: str, tmp_path: Path
 ) -> None:
     config = odrive_pair(tmp_path, vcan0)
-    scenario = "config/scenarios/axes/odrive-two-axes.yaml"
-    emulator_args = [*emulate(vcan0, tmp_path / "truth.csv", "60", scenario, str(config))]
+    scenario = tmp_path / "odrive-two-axes-50hz.yaml"  # (the ODrive's message period too)
+    text = (ROOT / "config/scenarios/axes/odrive-two-axes.yaml").read_text()
+    assert text.count("sample_time: 0.01") == 1
+    scenario.write_text(text.replace("sample_time: 0.01", f"sample_time: {VM_SAMPLE_TIME}"))
+    emulator_args = [*emulate(vcan0, tmp_path / "truth.csv", "60", str(scenario), str(config))]
     emulator_args += ["--watchdog-timeout", "0.3"]
     with (
         sniffing(vcan0, tmp_path / "candump.log"),
@@ -140,7 +166,7 @@ def test_the_two_axes_of_an_odrive_run_to_sigterm_and_are_left_idle(
         tail = [(f.can_id & 0x1F, bytes(f.data[:4])) for f in ours[-4:]]
         assert tail == [(0x0E, bytes(4)), (0x07, b"\x01\x00\x00\x00")] * 2, name
         rows = truth_of(tmp_path, name)
-        plateau = [abs(float(r["velocity"]) - 6.0) for r in rows if 4.0 <= float(r["time_s"]) < 7.5]
-        mean = sum(plateau) / len(plateau)
+        mean = plateau_error(rows)
         print(f"odrive {name}: plateau mean |speed - reference| {mean:.4f} rad/s")
-        assert mean < 0.5, name
+        status = [ln for ln in log.splitlines() if "status:" in ln or "supervisor" in ln]
+        assert mean < 0.5, "\n".join([name, *status[-12:]])
