@@ -55,7 +55,7 @@ test-pure: $(VENV)/.installed-test
 	cd $(PURE_TREE) && PYTHONPATH=. $(abspath $(BIN))/python -c \
 		"import drivectl; k = drivectl.build_kind(); print(k); assert k == 'pure Python', k"
 	cd $(PURE_TREE) && PYTHONPATH=. $(abspath $(BIN))/python -m pytest -q -p no:cacheprovider \
-		--ignore=tests/e2e tests
+		--ignore=tests/e2e -m "not figures" tests
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python tools/bench_core.py

@@ -40,6 +40,7 @@ def test_the_shipped_config_is_the_cia402_profile_at_the_lessons_rate() -> None:
     assert simulate(LESSON, shipped).summary["rms_tracking_error"] < 0.03
 
 
+@pytest.mark.figures
 def test_the_lesson_with_one_sample_of_delay_tracks_as_with_drivectls_protocol() -> None:
     ours = simulate(LESSON, CIA402)
     theirs = simulate(LESSON, DRIVECTL)

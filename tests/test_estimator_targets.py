@@ -19,6 +19,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import compare_estimators as compare  # noqa: E402
 
 SCENARIOS = ROOT / "config/scenarios"
+pytestmark = pytest.mark.figures  # (the estimators' table: long simulations)
 
 
 @pytest.fixture(scope="module")
