@@ -13,7 +13,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from drivectl import __version__
-from drivectl.errors import BringUpError, DrivectlError, RealtimeError, TransportError
+from drivectl.errors import (
+    BringUpError,
+    DrivectlError,
+    IdentifyError,
+    RealtimeError,
+    TransportError,
+)
+from drivectl.operator_cli import add_operator_commands
+from drivectl.output import axis_file
 from drivectl.progress import progress
 from drivectl.protocols.registry import PROTOCOLS
 
@@ -69,68 +77,6 @@ def cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_replay(args: argparse.Namespace) -> int:
-    from drivectl.config import load_config
-    from drivectl.errors import TransportError
-    from drivectl.replay import replay, report, write_csv
-    from drivectl.transport import read_can_log
-
-    machine = load_config(args.config)
-    try:
-        frames = read_can_log(args.log)
-    except (OSError, ValueError) as exc:
-        raise TransportError(f"cannot read CAN log {args.log}: {exc}") from None
-    with progress("replay", "frames") as update:
-        run = replay(frames, machine, update)
-    for line in report(run):
-        print(line)
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        several = len(run.results) > 1
-        for result, axis in zip(run.results, run.axes.axes, strict=True):
-            path = _axis_file(out / "replay.csv", result.name, several)
-            write_csv(path, result, axis)
-            print(f"wrote {path}")
-            try:
-                from drivectl.plots import write_replay_plot
-            except ImportError:
-                continue
-            print(f"wrote {write_replay_plot(path)}")
-    return 0
-
-
-def cmd_monitor(args: argparse.Namespace) -> int:
-    from drivectl.config import load_config
-    from drivectl.monitor_app import MonitorApp, read_bus
-    from drivectl.monitor_model import Watch
-    from drivectl.transport import Transport
-
-    machine = load_config(args.config)
-    bus = dict(machine.bus.can)
-    if args.can_interface:
-        bus["interface"] = args.can_interface
-    if args.can_channel:
-        bus["channel"] = args.can_channel
-    watch = Watch(machine)
-    lock = threading.Lock()
-    stop = threading.Event()
-    with Transport.open(bus, watch.ids) as transport:  # (it never sends)
-        reader = threading.Thread(target=read_bus, args=(transport, watch, lock, stop), daemon=True)
-        reader.start()
-        try:
-            MonitorApp(watch, lock).run()
-        finally:
-            stop.set()
-            reader.join(1.0)
-    return 0
-
-
-def _axis_file(path: Path, axis: str, several: bool) -> Path:
-    """An output file of one axis: ``T.csv`` becomes ``T-NAME.csv`` when there are several."""
-    return path.with_name(f"{path.stem}-{axis}{path.suffix}") if several else path
-
-
 def _with_service(drive: DriveConfig, **changes: Any) -> DriveConfig:
     return dataclasses.replace(drive, service=dataclasses.replace(drive.service, **changes))
 
@@ -152,7 +98,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     axes = []
     for drive in machine.axes:
         if args.telemetry:  # one file per axis: each axis has its own rows and sample times
-            path = _axis_file(Path(args.telemetry), drive.name, several)
+            path = axis_file(Path(args.telemetry), drive.name, several)
             drive = _with_service(drive, telemetry=path)
         if args.can_log:
             drive = _with_service(drive, can_log=Path(args.can_log))
@@ -280,7 +226,7 @@ def cmd_emulate(args: argparse.Namespace) -> int:
         drives.append((scenario, make_emulator(scenario, drive, **options)))
     truth = Path(args.truth) if args.truth else None
     several = len(drives) > 1
-    truths = [None if truth is None else _axis_file(truth, d.name, several) for _, d in pairs]
+    truths = [None if truth is None else axis_file(truth, d.name, several) for _, d in pairs]
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
@@ -429,23 +375,7 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--config", default="config/drive.yaml", help="drive config")
     chk.set_defaults(func=cmd_check)
 
-    mon = sub.add_parser("monitor", help="a live dashboard of the bus (it only listens)")
-    mon.add_argument(
-        "--config",
-        default="/etc/drivectl/drive.yaml",
-        help="the daemon's config: which axes, protocols and ids (default: %(default)s)",
-    )
-    mon.add_argument("--can-interface", help="python-can interface (default: the config's)")
-    mon.add_argument("--can-channel", help="CAN channel (default: the config's)")
-    mon.set_defaults(func=cmd_monitor)
-
-    rep = sub.add_parser(
-        "replay", help="a recorded CAN log's feedback through the controller of a config"
-    )
-    rep.add_argument("log", help="CAN log: .log (candump), .asc or .blf")
-    rep.add_argument("--config", required=True, help="drive config YAML (several axes too)")
-    rep.add_argument("--out", help="directory for replay.csv and its plot")
-    rep.set_defaults(func=cmd_replay)
+    add_operator_commands(sub)
 
     emu = sub.add_parser("emulate", help="play the drive and motor of a scenario on a CAN bus")
     emu.add_argument("scenario", help="scenario YAML file")
@@ -482,7 +412,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         code: int = args.func(args)
-    except (TransportError, RealtimeError, BringUpError) as exc:
+    except (TransportError, RealtimeError, BringUpError, IdentifyError) as exc:
         print(f"drivectl: {exc}", file=sys.stderr)
         return 1
     except DrivectlError as exc:

@@ -45,6 +45,10 @@ class SafetyTrip(DrivectlError, RuntimeError):
     """The safety supervisor stopped the loop (a monitor tripped)."""
 
 
+class IdentifyError(DrivectlError, RuntimeError):
+    """``drivectl identify``'s run gave too little to fit: why, and what it had."""
+
+
 class BringUpError(DrivectlError, RuntimeError):
     """A drive's configuration before the loop failed: one line naming the object, what was
     expected and what came back (an SDO abort by name)."""

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from drivectl.sim import SimResult
+if TYPE_CHECKING:
+    from drivectl.sim import SimResult
 
 
 def samples_path(out_dir: Path) -> Path:
@@ -43,3 +44,8 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"final true          a={true['a']:.6f} b={true['b']:.6f} d={true['d']:.6f}",
     ]
     return "\n".join(lines)
+
+
+def axis_file(path: Path, axis: str, several: bool) -> Path:
+    """An output file of one axis: ``T.csv`` becomes ``T-NAME.csv`` when there are several."""
+    return path.with_name(f"{path.stem}-{axis}{path.suffix}") if several else path

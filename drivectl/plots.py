@@ -117,3 +117,23 @@ def write_replay_plot(csv_path: Path) -> Path:
     ax.set_ylabel("torque command [N m]")
     ax.legend(loc="best")
     return _save(fig, csv_path.with_suffix(".png"))
+
+
+def write_identify_plot(
+    velocity: np.ndarray, torque: np.ndarray, model: np.ndarray, ts: float, title: str, path: Path
+) -> Path:
+    """identify.png: the measured speed against the fitted model driven by the same torque
+    (from the first sample alone), and the torque."""
+    t = np.arange(len(velocity)) * ts
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), dpi=100, sharex=True)
+    top.set_title(title)
+    top.plot(t, velocity, lw=0.9, label="measured")
+    top.plot(t, model, lw=0.9, ls="--", label="fitted model, from the torque alone")
+    top.set_ylabel("speed [rad/s]")
+    top.legend(loc="best")
+    top.grid(True, alpha=0.3)
+    bottom.step(t, torque, where="post", lw=0.8)
+    bottom.set_ylabel("torque command")
+    bottom.set_xlabel("time since the excitation began [s]")
+    bottom.grid(True, alpha=0.3)
+    return _save(fig, path)

@@ -1,0 +1,276 @@
+"""``drivectl identify``: commissioning by identification, on the drive's bus or in the sim.
+
+The experiment (``core.excitation``) runs through the one per-sample path: the daemon's
+on the config's bus, the simulator's on a scenario's emulated motor.  The supervisor runs
+as ever (the feedback timeout, the drive's faults, the speed limit, the invalid-frame
+flood, the bus); only the command it lets out while the axis runs is the experiment's.  At
+the end (or at any stop) the controller's stop ramp and the daemon's shutdown leave zero
+torque and the drive disabled; SIGINT and SIGTERM stop it the same way.
+
+Then the fit (``core.identify``) of what the controller saw and sent, and the suggestion
+(``core.commission``) a config can take.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from drivectl.config import DriveConfig, MachineConfig, Scenario
+from drivectl.config.service import EnablePolicy, ReferenceConfig, ReferenceSourceKind
+from drivectl.core.commission import Step, Suggestion, steps_of, suggest
+from drivectl.core.excitation import Excitation, ExcitationSettings
+from drivectl.core.fallback import gains_from_model
+from drivectl.core.identify import Identification, identify
+from drivectl.core.reference import Constant, ReferenceProfile, Segment
+from drivectl.errors import ConfigError, IdentifyError
+from drivectl.progress import Update
+
+OFFSET_SHARE = 0.1  # the speed offset's default: a tenth of safety.max_speed
+AMPLITUDE_SHARE = 0.2  # the PRBS amplitude's default: a fifth of the torque limit
+GUARD_SHARE = 0.8  # the speed stays within 80 % of the offset's distance to 0 and the limit
+OFFSET_TIME_CONSTANT_S = 1.0  # the offset's PI: slow, under the PRBS's band
+MIN_SHARE_TO_FIT = 0.5  # a stopped run is fitted if it has half its excitation
+WAIT_FOR_DRIVE_S = 10.0  # on the bus: the drive's bring-up and enable, at most
+CLI = "command line"
+
+
+@dataclass(frozen=True, slots=True)
+class Options:
+    duration_s: float = 5.0  # of excitation (the fit's data)
+    amplitude: float | None = None  # torque units; default AMPLITUDE_SHARE of the limit
+    speed_offset_rad_s: float | None = None  # default OFFSET_SHARE of safety.max_speed
+    hold_s: float = 0.1  # each PRBS level (a flat spectrum to about 1 / (2 hold))
+    settle_s: float = 1.0  # the offset alone before the PRBS (not fitted)
+    seed: int = 1
+    step_rad_s: float | None = None  # the speed step to size the reference model for
+
+
+class Outcome(NamedTuple):
+    """What a run gave: the experiment's record, and why it ended early, if it did."""
+
+    excitation: Excitation
+    stopped: str | None  # None: the whole excitation ran
+    columns: dict[str, np.ndarray] | None = None  # the simulator's truth, for the plot
+
+
+class Report(NamedTuple):
+    found: Identification
+    suggestion: Suggestion
+    samples: int  # fitted samples
+    partial: bool
+    warnings: tuple[str, ...] = ()  # why the fit may not be the motor's (empty: none seen)
+
+
+def settings(drive: DriveConfig, options: Options) -> ExcitationSettings:
+    """The excitation for ``drive`` (its limits, sample time and initial estimates)."""
+    ts = drive.sample_time_s
+    limit = drive.control.torque_limit
+    max_speed = drive.service.safety.max_speed_rad_s
+    amplitude = AMPLITUDE_SHARE * limit if options.amplitude is None else options.amplitude
+    if not 0.0 < amplitude <= limit:
+        raise ConfigError(
+            CLI, "--amplitude", f"a torque in (0, control.torque_limit {limit:g}]", repr(amplitude)
+        )
+    offset = (
+        OFFSET_SHARE * max_speed
+        if options.speed_offset_rad_s is None
+        else options.speed_offset_rad_s
+    )
+    if not 0.0 < offset < max_speed:
+        raise ConfigError(
+            CLI, "--offset", f"a speed in (0, safety.max_speed {max_speed:g}) rad/s", repr(offset)
+        )
+    for key, value in (("--duration", options.duration_s), ("--hold", options.hold_s)):
+        if not value > 0.0:
+            raise ConfigError(CLI, key, "a time > 0 s", repr(value))
+    excite = round(options.duration_s / ts)
+    if excite < 50:
+        raise ConfigError(
+            CLI, "--duration", f"at least 50 samples ({50 * ts:g} s)", f"{options.duration_s!r}"
+        )
+    a, b, _ = drive.estimator.initial
+    return ExcitationSettings(
+        speed_offset_rad_s=offset,
+        amplitude=amplitude,
+        hold_samples=max(1, round(options.hold_s / ts)),
+        settle_samples=max(0, round(options.settle_s / ts)),
+        excite_samples=excite,
+        guard_rad_s=GUARD_SHARE * min(offset, max_speed - offset),
+        torque_limit=limit,
+        gains=gains_from_model(a, b, ts, OFFSET_TIME_CONSTANT_S),
+        sample_time_s=ts,
+        seed=options.seed,
+    )
+
+
+def experiment_drive(drive: DriveConfig, s: ExcitationSettings) -> DriveConfig:
+    """The config the experiment runs under: enabled at start (no Setpoint needed), the
+    offset as its reference (what its status frames and any stop ramp start from)."""
+    offset = ReferenceProfile((Segment(math.inf, Constant(s.speed_offset_rad_s)),))
+    reference = ReferenceConfig(ReferenceSourceKind.PROFILE, offset)
+    service = dataclasses.replace(drive.service, enable=EnablePolicy.ON_START, reference=reference)
+    return dataclasses.replace(drive, service=service)
+
+
+def stop_allowance_s(drive: DriveConfig, s: ExcitationSettings) -> float:
+    """Time for the stop ramp from the highest speed the guard allows, and a second."""
+    safety = drive.service.safety
+    top = s.speed_offset_rad_s + s.guard_rad_s
+    return min(top / safety.stop_decel_rad_s2, safety.stop_timeout_s) + 1.0
+
+
+def run_sim(
+    scenario: Scenario, drive: DriveConfig, options: Options, progress: Update | None = None
+) -> Outcome:
+    """The experiment on the scenario's emulated motor (its noise, delay and faults; its
+    reference is the experiment's) through ``drivectl sim``'s pipeline."""
+    from drivectl.sim import simulate_axes
+
+    s = settings(drive, options)
+    excitation = Excitation(s)
+    run_drive = experiment_drive(drive, s)
+    seconds = s.samples * s.sample_time_s + stop_allowance_s(drive, s)
+    reference = ReferenceProfile((Segment(math.inf, Constant(s.speed_offset_rad_s)),))
+    sc = dataclasses.replace(scenario, duration_s=seconds, reference=reference)
+    (result,) = simulate_axes(((sc, run_drive),), progress=progress, experiments=(excitation,))
+    return Outcome(excitation, stopped_reason(excitation), result.columns)
+
+
+def run_bus(
+    machine: MachineConfig, axis: str | None, options: Options, progress: Update | None = None
+) -> Outcome:
+    """The experiment on the config's bus (``drivectl run``'s daemon, one axis: the others
+    are not driven).  SIGINT and SIGTERM stop it with zero torque and the drive disabled."""
+    import signal
+    import threading
+
+    from drivectl.service.daemon import Daemon
+
+    drive = pick_axis(machine, axis)
+    s = settings(drive, options)
+    excitation = Excitation(s)
+    stop = threading.Event()
+    interrupted: list[str] = []
+
+    def on_signal(signum: int, frame: object) -> None:
+        interrupted.append(signal.Signals(signum).name)
+        stop.set()
+
+    one = MachineConfig(machine.source, (experiment_drive(drive, s),))
+    daemon = Daemon(one, stop=stop, experiments=(excitation,))
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    controller = daemon.runs[0].controller
+    seconds = WAIT_FOR_DRIVE_S + s.samples * s.sample_time_s + stop_allowance_s(drive, s)
+    every = max(1, s.samples // 100)
+    shown = [0]
+
+    def until() -> bool:
+        """Asked once per loop iteration: the progress now and then, and the end."""
+        if progress is not None and excitation.seen >= shown[0] + every:
+            shown[0] = min(excitation.seen, s.samples)
+            progress(shown[0], s.samples)
+        return excitation.finished and not controller.running
+
+    try:
+        daemon.run(seconds, until=until)
+    finally:
+        daemon.transport.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    reason = stopped_reason(excitation)
+    if interrupted and not excitation.complete:
+        reason = f"interrupted by {interrupted[0]}"
+    elif not excitation.started and reason is None:
+        reason = f"the drive never ran within {seconds:.0f} s"
+    return Outcome(excitation, reason)
+
+
+def pick_axis(machine: MachineConfig, axis: str | None) -> DriveConfig:
+    if axis is None:
+        if len(machine.axes) == 1:
+            return machine.axes[0]
+        names = ", ".join(d.name for d in machine.axes)
+        raise ConfigError(CLI, "--axis", f"one of the config's axes ({names})", "none")
+    for drive in machine.axes:
+        if drive.name == axis:
+            return drive
+    names = ", ".join(d.name for d in machine.axes)
+    raise ConfigError(CLI, "--axis", f"one of the config's axes ({names})", repr(axis))
+
+
+def stopped_reason(excitation: Excitation) -> str | None:
+    if excitation.stopped_in is not None:
+        return f"the supervisor stopped the axis ({excitation.stopped_in.name})"
+    if not excitation.complete:
+        taken = excitation.taken
+        return f"{taken} of {len(excitation.torque)} excited samples came"
+    return None
+
+
+def steps_for(drive: DriveConfig, options: Options, scenario: Scenario | None) -> tuple[Step, ...]:
+    """The speed steps the reference model is sized for: ``--step`` (from rest), else the
+    scenario's or the config's reference profile's, else a step to the offset."""
+    if options.step_rad_s is not None:
+        return ((0.0, options.step_rad_s),)
+    profile = scenario.reference if scenario is not None else drive.service.reference.profile
+    if drive.service.reference.source is ReferenceSourceKind.PROFILE or scenario is not None:
+        found = steps_of(profile, drive.sample_time_s) if profile is not None else ()
+        if found:
+            return found
+    return ((0.0, settings(drive, options).speed_offset_rad_s),)
+
+
+def analyse(outcome: Outcome, drive: DriveConfig, steps: tuple[Step, ...]) -> Report:
+    """The fit of the excited samples and the config it suggests; a run stopped early is
+    fitted when it has at least half its excitation (``partial``)."""
+    exc = outcome.excitation
+    taken = exc.taken
+    needed = MIN_SHARE_TO_FIT * len(exc.torque)
+    if taken < needed:
+        raise IdentifyError(
+            f"identify: {outcome.stopped or 'the run stopped'}: {taken} excited samples, "
+            f"at least {needed:.0f} needed to fit"
+        )
+    found = identify(exc.velocity, exc.torque, drive.sample_time_s)
+    suggestion = suggest(found, drive.control.torque_limit, steps)
+    warnings = doubts(exc, found, drive.control.torque_limit)
+    return Report(found, suggestion, found.best.samples, outcome.stopped is not None, warnings)
+
+
+SATURATED_SHARE = 0.2  # more of the samples at the torque limit: the PRBS was cut off
+DELAY_CLEAR = 1.2  # the chosen delay's residual spread this much below the next best's
+
+
+def doubts(exc: Excitation, found: Identification, torque_limit: float) -> tuple[str, ...]:
+    """What makes the fit doubtful: the speed not held near the offset (the limit cannot),
+    the command at the limit much of the time, the delays not told apart by the data."""
+    s = exc.settings
+    out = []
+    speed = exc.velocity[np.isfinite(exc.velocity)]
+    middle = float(np.median(speed)) if len(speed) else math.nan
+    if not abs(middle - s.speed_offset_rad_s) <= 0.5 * s.guard_rad_s:
+        out.append(
+            f"the speed stayed near {middle:.3g} rad/s, not the offset "
+            f"{s.speed_offset_rad_s:g}: the torque limit cannot hold it, or the initial "
+            "estimates are far off (a lower --offset)"
+        )
+    torque = exc.torque[np.isfinite(exc.torque)]
+    share = float(np.mean(np.abs(torque) >= torque_limit * (1.0 - 1e-9))) if len(torque) else 0.0
+    if share > SATURATED_SHARE:
+        out.append(
+            f"the command sat at the torque limit in {share:.0%} of the samples (a lower "
+            "--offset or --amplitude)"
+        )
+    spreads = sorted(f.residual_std for f in found.fits)
+    if spreads[1] < DELAY_CLEAR * spreads[0]:
+        out.append(
+            f"the delays are not told apart (residual spreads {spreads[0]:.4g} and "
+            f"{spreads[1]:.4g} rad/s): too little excitation (a larger --amplitude or "
+            "--duration)"
+        )
+    return tuple(out)

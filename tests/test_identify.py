@@ -1,0 +1,398 @@
+"""drivectl identify in the simulator: every shipped scenario's first plant segment (and
+motors made here) found from 5 s of excitation, the delay right; a config built from the
+snippet tracks each scenario no worse than the shipped one; the reference model it suggests
+keeps the law's commands within the torque limit; stops and bad options."""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import os
+import re
+import shutil
+import signal
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from drivectl.cli import main
+from drivectl.config import DriveConfig, Scenario, load_config, load_scenarios
+from drivectl.config.model import FaultKind, FaultSpec, at_sample_time
+from drivectl.core.zoh import discretize
+from drivectl.errors import IdentifyError
+from drivectl.identify import Options, analyse, run_sim, settings, steps_for
+from drivectl.identify_report import snippet_text
+from drivectl.plant import MotorSegment
+from drivectl.sim import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+MULTI = {
+    "two-axes.yaml": "config/two-axes.yaml",
+    "odrive-two-axes.yaml": "config/odrive-two-axes.yaml",
+}
+
+
+def shipped_config(path: str, scenario: Scenario) -> tuple[Path, DriveConfig]:
+    """The config each scenario ships for (README): its axis of a multi-axis config, the
+    delay-1 config for the delay-1 scenarios, else drive.yaml at the scenario's sample time."""
+    name = Path(path).name
+    if name in MULTI:
+        file = ROOT / MULTI[name]
+        return file, load_config(file).axis(str(scenario.axis))
+    file = ROOT / ("config/drive-delay1.yaml" if "delay1" in name else "config/drive.yaml")
+    drive = load_config(file).axes[0]
+    if abs(drive.sample_time_s - scenario.sample_time_s) > 1e-12:
+        drive = at_sample_time(drive, scenario.sample_time_s)
+    return file, drive
+
+
+def first_segment(scenario: Scenario) -> Scenario:
+    plant = dataclasses.replace(scenario.plant, segments=scenario.plant.segments[:1])
+    return dataclasses.replace(scenario, plant=plant, faults=())
+
+
+def truth(scenario: Scenario) -> tuple[float, float, float]:
+    s = scenario.plant.segments[0]
+    theta = discretize(
+        s.inertia_kg_m2,
+        s.viscous_friction_nm_s,
+        s.torque_constant_nm,
+        s.load_torque_nm,
+        scenario.sample_time_s,
+    )
+    return theta.a, theta.b, theta.d
+
+
+FILES = sorted(glob.glob(str(ROOT / "config/scenarios/*.yaml")))
+CASES = [
+    (path, sc)
+    for path in FILES + sorted(glob.glob(str(ROOT / "config/scenarios/axes/*.yaml")))
+    for sc in load_scenarios(path)
+]
+
+
+def _made(name: str, ts: float, delay: int, motor: tuple[float, float, float, float]) -> Scenario:
+    base = load_scenarios(ROOT / "config/scenarios/lesson.yaml")[0]
+    j, bf, kt, tl = motor
+    plant = dataclasses.replace(
+        base.plant,
+        segments=(MotorSegment(0.0, j, bf, kt, tl),),
+        input_delay_samples=delay,
+    )
+    return dataclasses.replace(base, name=name, sample_time_s=ts, plant=plant)
+
+
+MADE = [
+    _made("lesson-delay2", 0.02, 2, (0.02, 0.08, 0.5, 0.04)),
+    _made("lesson-delay3", 0.02, 3, (0.02, 0.08, 0.5, 0.04)),
+    _made("geared-10ms", 0.01, 1, (0.5, 0.05, 2.0, 0.5)),
+    _made("reversed-load-5ms", 0.005, 0, (0.01, 0.02, 0.3, -0.1)),
+]
+
+
+def check_found(scenario: Scenario, drive: DriveConfig) -> None:
+    options = Options()
+    s = settings(drive, options)
+    assert s.excite_samples * s.sample_time_s <= 5.0 + 1e-9
+    outcome = run_sim(first_segment(scenario), drive, options)
+    assert outcome.stopped is None and outcome.excitation.complete
+    best = analyse(outcome, drive, steps_for(drive, options, scenario)).found.best
+    a, b, d = truth(scenario)
+    assert best.delay_samples == scenario.plant.input_delay_samples
+    assert best.a == pytest.approx(a, rel=0.02)
+    assert best.b == pytest.approx(b, rel=0.02)
+    # d within 2 %, or (a small load, a fraction of a quantum per sample) the load's torque
+    # within 2 % of the excitation's amplitude
+    assert best.d == pytest.approx(d, rel=0.02, abs=0.02 * abs(b) * s.amplitude)
+    # the guard kept the speed well under max_speed
+    top = np.nanmax(np.abs(outcome.excitation.velocity))
+    assert top < drive.service.safety.max_speed_rad_s * 0.5
+
+
+@pytest.mark.parametrize(
+    ("path", "scenario"), CASES, ids=[f"{Path(p).stem}-{s.axis or ''}" for p, s in CASES]
+)
+def test_every_shipped_scenarios_first_segment_is_found_within_2_percent(
+    path: str, scenario: Scenario
+) -> None:
+    check_found(scenario, shipped_config(path, scenario)[1])
+
+
+@pytest.mark.parametrize("scenario", MADE, ids=[s.name for s in MADE])
+def test_motors_made_here_with_delays_up_to_3_are_found(scenario: Scenario) -> None:
+    drive = load_config(ROOT / "config/drive.yaml").axes[0]
+    drive = dataclasses.replace(
+        at_sample_time(drive, scenario.sample_time_s),
+        control=dataclasses.replace(
+            drive.control, input_delay_samples=scenario.plant.input_delay_samples
+        ),
+    )
+    check_found(scenario, drive)
+
+
+def with_snippet(config: Path, snippet: str, sample_time_s: float, tmp_path: Path) -> Path:
+    """The config with the snippet's keys set (physical_bounds give way to its bounds), in a
+    copy of config/ so that its relative paths hold."""
+    folder = tmp_path / "config"
+    shutil.copytree(ROOT / "config", folder, dirs_exist_ok=True)
+    data = yaml.safe_load(config.read_text())
+    keys = yaml.safe_load(snippet)
+    data["estimator"].pop("physical_bounds", None)
+    for section, values in keys.items():
+        data.setdefault(section, {}).update(values)
+    data["sample_time"] = sample_time_s
+    out = folder / f"identified-{config.name}"
+    out.write_text(yaml.safe_dump(data, sort_keys=False))
+    return out
+
+
+SINGLE = [(p, sc) for p, sc in CASES if Path(p).parent.name == "scenarios"]
+
+
+@pytest.mark.figures
+@pytest.mark.parametrize(("path", "scenario"), SINGLE, ids=[Path(p).stem for p, _ in SINGLE])
+def test_a_config_from_the_snippet_tracks_no_worse_than_the_shipped_one(
+    path: str, scenario: Scenario, tmp_path: Path
+) -> None:
+    """Over the scenario's seed and three more (one seed's figure moves by a few per cent):
+    the mean RMS tracking error with the snippet's keys against the shipped config's."""
+    file, drive = shipped_config(path, scenario)
+    options = Options()
+    report = analyse(
+        run_sim(first_segment(scenario), drive, options), drive, steps_for(drive, options, scenario)
+    )
+    text = snippet_text(report, str(file), None, drive.reference_time_constant_s)
+    ours = load_config(with_snippet(file, text, scenario.sample_time_s, tmp_path)).axes[0]
+    assert ours.estimator.initial_spread is not None
+    assert ours.control.input_delay_samples == report.suggestion.input_delay_samples
+    seeds = [scenario.seed, 101, 102, 103]
+    shipped = [simulate(scenario, drive, seed=s).summary["rms_tracking_error"] for s in seeds]
+    start = scenario.initial_estimate  # (wrong-initial's: far outside what identify found)
+    if start is not None and not ours.estimator.bounds.contains(*start):
+        scenario = dataclasses.replace(scenario, initial_estimate=None)  # identify's instead
+    snipped = [simulate(scenario, ours, seed=s).summary["rms_tracking_error"] for s in seeds]
+    assert np.mean(snipped) <= 1.02 * np.mean(shipped), (snipped, shipped)
+
+
+def test_the_suggested_time_constant_keeps_the_laws_commands_within_the_limit(
+    tmp_path: Path,
+) -> None:
+    """The lesson's steps (0->6->10->4) on its first motor: with the suggested time constant
+    no command saturates; at half of it, some do."""
+    path = ROOT / "config/scenarios/lesson.yaml"
+    scenario = load_scenarios(path)[0]
+    file, drive = shipped_config(str(path), scenario)
+    options = Options()
+    report = analyse(
+        run_sim(first_segment(scenario), drive, options), drive, steps_for(drive, options, scenario)
+    )
+    tau = report.suggestion.time_constant_s
+    assert tau is not None and tau < drive.reference_time_constant_s  # (the shipped is slower)
+    text = snippet_text(report, str(file), None, drive.reference_time_constant_s)
+    assert "# reference_model: yours (0.2 s) the torque limit follows" in text
+    ours = load_config(with_snippet(file, text, scenario.sample_time_s, tmp_path)).axes[0]
+    steps = dataclasses.replace(first_segment(scenario), duration_s=14.0)  # (the three steps)
+    saturated = {
+        share: simulate(
+            steps, dataclasses.replace(ours, reference_time_constant_s=share * tau)
+        ).summary["saturated_samples"]
+        for share in (1.0, 0.5)
+    }
+    assert saturated[1.0] == 0 and saturated[0.5] > 0
+    # a config faster than that gets the key itself
+    fast = snippet_text(report, str(file), None, 0.5 * tau)
+    assert yaml.safe_load(fast)["reference_model"]["time_constant"] == pytest.approx(tau, rel=1e-3)
+
+
+def test_a_fault_during_the_excitation_stops_it_and_says_where() -> None:
+    path = ROOT / "config/scenarios/lesson.yaml"
+    scenario = first_segment(load_scenarios(path)[0])
+    drive = shipped_config(str(path), scenario)[1]
+    early = dataclasses.replace(scenario, faults=(FaultSpec(FaultKind.DRIVE_FAULT, 2.0, 0.5),))
+    outcome = run_sim(early, drive, Options())
+    assert outcome.stopped == "the supervisor stopped the axis (SAFE_STOP)"
+    with pytest.raises(IdentifyError, match=r"excited samples, at least 125 needed to fit"):
+        analyse(outcome, drive, ((0.0, 5.0),))
+    late = dataclasses.replace(scenario, faults=(FaultSpec(FaultKind.DRIVE_FAULT, 5.5, 0.5),))
+    outcome = run_sim(late, drive, Options())
+    report = analyse(outcome, drive, ((0.0, 5.0),))
+    assert report.partial and report.samples < 249
+    # every command the controller sent after the stop is zero torque
+    columns = outcome.columns
+    assert columns is not None
+    sent = columns["control"][columns["time_s"] > 5.52]
+    assert np.all(sent[np.isfinite(sent)] == 0.0) and np.isfinite(sent).sum() > 50
+
+
+def test_the_cli_writes_the_snippet_the_data_and_the_plot(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "id"
+    code = main(
+        ["identify", "--scenario", str(ROOT / "config/scenarios/lesson.yaml"), "--out", str(out)]
+    )
+    printed = capsys.readouterr().out
+    assert code == 0
+    assert "input delay by residual spread: 0: " in printed and "<-" in printed
+    ratios = re.search(r"B/J (\S+) 1/s, Kt/J (\S+) rad/s\^2 per unit, load/J (\S+) ", printed)
+    assert ratios is not None  # the lesson's motor: 0.08, 0.5 and 0.04 over 0.02
+    found = [float(x.rstrip(",")) for x in ratios.groups()]
+    assert found == pytest.approx([4.0, 25.0, 2.0], rel=0.01)
+    snippet = yaml.safe_load((out / "snippet.yaml").read_text())
+    assert set(snippet) == {"estimator", "control"}
+    assert set(snippet["estimator"]) == {"dead_zone", "initial", "initial_spread", "bounds"}
+    rows = (out / "identify.csv").read_text().splitlines()
+    assert rows[0] == "k,time_s,velocity_rad_s,torque" and len(rows) == 251
+    assert (out / "identify.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--amplitude", "9"], "command line: --amplitude: expected a torque in (0, "),
+        (["--offset", "150"], "command line: --offset: expected a speed in (0, safety.max_speed"),
+        (["--duration", "0.5"], "command line: --duration: expected at least 50 samples"),
+        (["--axis", "left"], "command line: --axis: expected one of the config's axes (axis)"),
+    ],
+)
+def test_bad_options_are_one_line(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scenario = str(ROOT / "config/scenarios/lesson.yaml")
+    assert main(["identify", "--scenario", scenario, *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and err.count("\n") == 1
+
+
+class Bench:
+    """The lesson's motor played by the emulator in a thread on a private virtual bus, and a
+    listener on the same bus (what candump would show)."""
+
+    def __init__(self) -> None:
+        import can
+
+        from drivectl.build import make_emulator
+        from drivectl.config import MachineConfig
+        from drivectl.emulator.runner import run_emulator
+        from drivectl.transport import Transport, unique_virtual_channel
+
+        channel = unique_virtual_channel("identify")
+        machine = load_config(ROOT / "config/drive.yaml")
+        drive = machine.axes[0]
+        service = dataclasses.replace(
+            drive.service, can={"interface": "virtual", "channel": channel}
+        )
+        self.drive = dataclasses.replace(drive, service=service)
+        self.machine = MachineConfig(machine.source, (self.drive,))
+        scenario = first_segment(load_scenarios(ROOT / "config/scenarios/lesson.yaml")[0])
+        self.scenario = dataclasses.replace(scenario, duration_s=60.0)
+        emulator = make_emulator(self.scenario, self.drive)
+        self.emu_bus = Transport.virtual(channel, list(emulator.receive_ids))
+        self.listener = can.Bus(interface="virtual", channel=channel)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(
+            target=run_emulator,
+            args=(self.scenario, self.emu_bus, emulator),
+            kwargs={"stop": self.stop},
+            daemon=True,
+        )
+        self.thread.start()
+
+    def commands(self) -> list[tuple[float, bool]]:
+        from drivectl.codec import DrivectlProfile, compile_dbc
+
+        profile = DrivectlProfile(compile_dbc((ROOT / "config/drivectl.dbc").read_text()), 1)
+        out = []
+        while (m := self.listener.recv(0.0)) is not None:
+            if m.arbitration_id == 0x201:
+                cmd = profile.decode_command(m.arbitration_id, bytes(m.data))
+                assert cmd is not None
+                out.append((cmd.torque_nm, cmd.enable))
+        return out
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(5.0)
+        self.listener.shutdown()
+        self.emu_bus.close()
+
+
+def test_on_the_bus_through_the_daemon_against_the_emulator() -> None:
+    """The daemon's path in real time: the fit as good, the drive left at zero torque and
+    disabled, and the axis never faulted."""
+    from drivectl.identify import run_bus
+
+    bench = Bench()
+    try:
+        outcome = run_bus(bench.machine, None, Options(duration_s=3.0))
+        commands = bench.commands()
+    finally:
+        bench.close()
+    assert outcome.stopped is None and outcome.excitation.complete
+    best = analyse(outcome, bench.drive, ((0.0, 5.0),)).found.best
+    a, b, d = truth(bench.scenario)
+    assert best.delay_samples == 0
+    assert (best.a, best.b) == pytest.approx((a, b), rel=0.02)
+    assert best.d == pytest.approx(d, rel=0.02, abs=0.02 * b)
+    assert commands[-2:] == [(0.0, False), (0.0, False)]  # the daemon's shutdown, twice
+    enabled = [u for u, on in commands if on]
+    assert max(abs(u) for u in enabled) <= bench.drive.control.torque_limit
+
+
+def test_sigint_stops_it_with_zero_torque_and_says_so() -> None:
+    from drivectl.identify import run_bus
+
+    bench = Bench()
+    timer = threading.Timer(2.5, os.kill, (os.getpid(), signal.SIGINT))
+    before = signal.getsignal(signal.SIGINT)
+    try:
+        timer.start()
+        outcome = run_bus(bench.machine, None, Options(duration_s=5.0))
+        commands = bench.commands()
+    finally:
+        timer.cancel()
+        bench.close()
+    assert signal.getsignal(signal.SIGINT) is before  # handed back
+    assert outcome.stopped == "interrupted by SIGINT"
+    assert commands[-2:] == [(0.0, False), (0.0, False)]
+    with pytest.raises(IdentifyError, match="interrupted by SIGINT"):
+        analyse(outcome, bench.drive, ((0.0, 5.0),))
+
+
+def test_its_progress_counts_to_the_whole_run() -> None:
+    path = ROOT / "config/scenarios/lesson.yaml"
+    scenario = first_segment(load_scenarios(path)[0])
+    drive = shipped_config(str(path), scenario)[1]
+    seen: list[tuple[int, int]] = []
+    run_sim(
+        scenario, drive, Options(duration_s=2.0), lambda done, total: seen.append((done, total))
+    )
+    assert seen and seen[-1][0] == seen[-1][1] and len({t for _, t in seen}) == 1
+    assert [d for d, _ in seen] == sorted(d for d, _ in seen)
+
+
+def test_a_doubtful_fit_is_said_in_the_snippet_and_exits_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """config/odrive.yaml's limit (1 N m) and initial motor (60 times the gain) on another
+    motor: the offset's PI never reaches 10 rad/s and the data cannot tell the delays."""
+    out = tmp_path / "id"
+    code = main(
+        [
+            "identify",
+            "--config",
+            str(ROOT / "config/odrive.yaml"),
+            "--scenario",
+            str(ROOT / "config/scenarios/torque-constant-drop.yaml"),
+            "--out",
+            str(out),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "identify: warning: the speed stayed near " in err
+    assert "identify: warning: the delays are not told apart" in err
+    assert "# WARNING: the speed stayed near" in (out / "snippet.yaml").read_text()

@@ -1,0 +1,127 @@
+"""drivectl identify on every shipped scenario's first motor, in the simulator: the fit's
+worst errors over several seeds, and the tracking of a config with the suggested keys
+against the shipped config (mean RMS over four seeds). Prints a Markdown table.
+
+    .venv/bin/python tools/identify_scenarios.py [--seeds 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import glob
+from pathlib import Path
+
+import numpy as np
+
+from drivectl.config import DriveConfig, RlsConfig, Scenario, load_config, load_scenarios
+from drivectl.config.model import at_sample_time
+from drivectl.core.zoh import discretize
+from drivectl.identify import Options, analyse, run_sim, settings, steps_for
+from drivectl.sim import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+AXES = {
+    "two-axes.yaml": "config/two-axes.yaml",
+    "odrive-two-axes.yaml": "config/odrive-two-axes.yaml",
+}
+
+
+def shipped(path: str, scenario: Scenario) -> DriveConfig:
+    name = Path(path).name
+    if name in AXES:
+        return load_config(ROOT / AXES[name]).axis(str(scenario.axis))
+    file = "config/drive-delay1.yaml" if "delay1" in name else "config/drive.yaml"
+    drive = load_config(ROOT / file).axes[0]
+    if abs(drive.sample_time_s - scenario.sample_time_s) > 1e-12:
+        drive = at_sample_time(drive, scenario.sample_time_s)
+    return drive
+
+
+def first(scenario: Scenario) -> Scenario:
+    plant = dataclasses.replace(scenario.plant, segments=scenario.plant.segments[:1])
+    return dataclasses.replace(scenario, plant=plant, faults=())
+
+
+def with_suggestion(drive: DriveConfig, scenario: Scenario) -> DriveConfig:
+    """The config with identify's estimator keys and delay (its reference model kept)."""
+    options = Options()
+    s = analyse(
+        run_sim(first(scenario), drive, options), drive, steps_for(drive, options, scenario)
+    ).suggestion
+    assert isinstance(drive.estimator, RlsConfig)  # (the shipped configs' kind)
+    est = dataclasses.replace(
+        drive.estimator,
+        initial=s.initial,
+        initial_spread=s.initial_spread,
+        bounds=s.bounds,
+        physical=None,
+        dead_zone=s.dead_zone_rad_s,
+    )
+    control = dataclasses.replace(drive.control, input_delay_samples=s.input_delay_samples)
+    return dataclasses.replace(drive, estimator=est, control=control)
+
+
+def tracking(scenario: Scenario, drive: DriveConfig, seeds: list[int]) -> float:
+    return float(
+        np.mean([simulate(scenario, drive, seed=s).summary["rms_tracking_error"] for s in seeds])
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    args = parser.parse_args()
+    files = sorted(glob.glob(str(ROOT / "config/scenarios/*.yaml")))
+    files += sorted(glob.glob(str(ROOT / "config/scenarios/axes/*.yaml")))
+    print(
+        f"| scenario | Ts | worst error over {args.seeds} seeds: a, b, d | d's in torque "
+        "(share of the amplitude) | delay right | tracking: snippet / shipped |"
+    )
+    print("|---|---|---|---|---|---|")
+    for path in files:
+        for sc in load_scenarios(path):
+            drive = shipped(path, sc)
+            seg = sc.plant.segments[0]
+            true = np.array(
+                discretize(
+                    seg.inertia_kg_m2,
+                    seg.viscous_friction_nm_s,
+                    seg.torque_constant_nm,
+                    seg.load_torque_nm,
+                    sc.sample_time_s,
+                )
+            )
+            amplitude = settings(drive, Options()).amplitude
+            errors, torque_err, right = [], [], 0
+            for seed in range(args.seeds):
+                run = dataclasses.replace(first(sc), seed=sc.seed + seed)
+                outcome = run_sim(run, drive, Options(seed=seed + 1))
+                best = analyse(outcome, drive, ((0.0, 5.0),)).found.best
+                found = np.array([best.a, best.b, best.d])
+                scale = np.where(true == 0.0, 1.0, np.abs(true))
+                errors.append(np.abs(found - true) / scale)
+                torque_err.append(abs(best.d - true[2]) / abs(true[1]) / amplitude)
+                right += best.delay_samples == sc.plant.input_delay_samples
+            e = np.max(errors, axis=0) * 100.0
+            d_text = f"{e[2]:.1f} %" if true[2] != 0.0 else "(d = 0)"
+            name = Path(path).stem + (f" {sc.axis}" if sc.axis else "")
+            if sc.axis is None:
+                seeds = [sc.seed, 101, 102, 103]
+                ours = with_suggestion(drive, sc)
+                start = sc.initial_estimate  # (wrong-initial's: outside what identify found)
+                mine = sc
+                if start is not None and not ours.estimator.bounds.contains(*start):
+                    mine = dataclasses.replace(sc, initial_estimate=None)
+                ratio = tracking(mine, ours, seeds) / tracking(sc, drive, seeds)
+                track = f"{ratio:.2f}"
+            else:
+                track = "(several axes)"
+            print(
+                f"| {name} | {sc.sample_time_s * 1e3:g} ms | {e[0]:.3f} %, {e[1]:.2f} %, "
+                f"{d_text} | {max(torque_err) * 100:.2f} % | {right}/{args.seeds} | {track} |"
+            )
+
+
+if __name__ == "__main__":
+    main()
