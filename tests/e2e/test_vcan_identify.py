@@ -69,7 +69,9 @@ def test_identify_finds_the_lesson_motor_and_leaves_zero_torque(vcan0: str, tmp_
     try:
         with process(emulator(scenario, vcan0), tmp_path / "emulator.txt"):
             with process(
-                drivectl("identify", "--config", CONFIG, "--out", str(out_dir)),
+                # (3 s at the offset first: the VM stalls for up to a second in its first
+                # seconds, then the emulator's frames come in a burst)
+                drivectl("identify", "--config", CONFIG, "--settle", "3", "--out", str(out_dir)),
                 tmp_path / "identify.txt",
             ) as ident:
                 code = ident.wait(300)
