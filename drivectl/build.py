@@ -54,19 +54,13 @@ def make_estimator(cfg: EstimatorConfig, sample_time_s: float) -> Estimator:
 def block_spread(initial: DiscretePlant, spread: DiscretePlant, m: int) -> DiscretePlant:
     """The spread of the block model's (A, B, D) from that of (a, b, d): each one's largest
     change when a, b or d moves by its own spread (a change of a moves all three)."""
+    a, b, d = initial
     base = to_block(initial, m)
-    moved = [
-        to_block(
-            DiscretePlant(
-                *(
-                    v + (s if i == j else 0.0)
-                    for j, (v, s) in enumerate(zip(initial, spread, strict=True))
-                )
-            ),
-            m,
-        )
-        for i in range(3)
-    ]
+    moved = (
+        to_block(DiscretePlant(a + spread.a, b, d), m),
+        to_block(DiscretePlant(a, b + spread.b, d), m),
+        to_block(DiscretePlant(a, b, d + spread.d), m),
+    )
     return DiscretePlant(*(max(abs(t[c] - base[c]) for t in moved) for c in range(3)))
 
 

@@ -135,7 +135,8 @@ def run_sim(
     excitation = Excitation(s)
     run_drive = experiment_drive(drive, s)
     seconds = s.samples * s.sample_time_s + stop_allowance_s(drive, s)
-    reference = ReferenceProfile((Segment(math.inf, Constant(s.speed_offset_rad_s)),))
+    reference = run_drive.service.reference.profile  # (the offset: the scenario plays it)
+    assert reference is not None
     sc = dataclasses.replace(scenario, duration_s=seconds, reference=reference)
     (result,) = simulate_axes(((sc, run_drive),), progress=progress, experiments=(excitation,))
     return Outcome(excitation, stopped_reason(excitation), result.columns)
@@ -191,16 +192,14 @@ def run_bus(
 
 
 def pick_axis(machine: MachineConfig, axis: str | None) -> DriveConfig:
-    if axis is None:
-        if len(machine.axes) == 1:
-            return machine.axes[0]
-        names = ", ".join(d.name for d in machine.axes)
-        raise ConfigError(CLI, "--axis", f"one of the config's axes ({names})", "none")
-    for drive in machine.axes:
-        if drive.name == axis:
-            return drive
-    names = ", ".join(d.name for d in machine.axes)
-    raise ConfigError(CLI, "--axis", f"one of the config's axes ({names})", repr(axis))
+    """``--axis`` (needed with several axes), as a command-line error if it names none."""
+    names = [d.name for d in machine.axes]
+    if axis is None and len(names) == 1:
+        return machine.axes[0]
+    if axis in names:
+        return machine.axis(axis)
+    got = "none" if axis is None else repr(axis)
+    raise ConfigError(CLI, "--axis", f"one of the config's axes ({', '.join(names)})", got)
 
 
 def stopped_reason(excitation: Excitation) -> str | None:

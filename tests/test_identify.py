@@ -11,6 +11,7 @@ import os
 import re
 import shutil
 import signal
+import sys
 import threading
 from pathlib import Path
 
@@ -21,7 +22,6 @@ import yaml
 from drivectl.cli import main
 from drivectl.config import DriveConfig, Scenario, load_config, load_scenarios
 from drivectl.config.model import FaultKind, FaultSpec, at_sample_time
-from drivectl.core.zoh import discretize
 from drivectl.errors import IdentifyError
 from drivectl.identify import Options, analyse, run_sim, settings, steps_for
 from drivectl.identify_report import snippet_text
@@ -29,42 +29,9 @@ from drivectl.plant import MotorSegment
 from drivectl.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
-MULTI = {
-    "two-axes.yaml": "config/two-axes.yaml",
-    "odrive-two-axes.yaml": "config/odrive-two-axes.yaml",
-}
+sys.path.insert(0, str(ROOT / "tools"))
 
-
-def shipped_config(path: str, scenario: Scenario) -> tuple[Path, DriveConfig]:
-    """The config each scenario ships for (README): its axis of a multi-axis config, the
-    delay-1 config for the delay-1 scenarios, else drive.yaml at the scenario's sample time."""
-    name = Path(path).name
-    if name in MULTI:
-        file = ROOT / MULTI[name]
-        return file, load_config(file).axis(str(scenario.axis))
-    file = ROOT / ("config/drive-delay1.yaml" if "delay1" in name else "config/drive.yaml")
-    drive = load_config(file).axes[0]
-    if abs(drive.sample_time_s - scenario.sample_time_s) > 1e-12:
-        drive = at_sample_time(drive, scenario.sample_time_s)
-    return file, drive
-
-
-def first_segment(scenario: Scenario) -> Scenario:
-    plant = dataclasses.replace(scenario.plant, segments=scenario.plant.segments[:1])
-    return dataclasses.replace(scenario, plant=plant, faults=())
-
-
-def truth(scenario: Scenario) -> tuple[float, float, float]:
-    s = scenario.plant.segments[0]
-    theta = discretize(
-        s.inertia_kg_m2,
-        s.viscous_friction_nm_s,
-        s.torque_constant_nm,
-        s.load_torque_nm,
-        scenario.sample_time_s,
-    )
-    return theta.a, theta.b, theta.d
-
+from identify_scenarios import first_segment, shipped_config, truth  # noqa: E402
 
 FILES = sorted(glob.glob(str(ROOT / "config/scenarios/*.yaml")))
 CASES = [

@@ -27,27 +27,45 @@ AXES = {
 }
 
 
-def shipped(path: str, scenario: Scenario) -> DriveConfig:
+def shipped_config(path: str, scenario: Scenario) -> tuple[Path, DriveConfig]:
+    """The config each scenario ships for (README): its axis of a multi-axis config, the
+    delay-1 config for the delay-1 scenarios, else drive.yaml at the scenario's sample time
+    (also tests/test_identify.py's)."""
     name = Path(path).name
     if name in AXES:
-        return load_config(ROOT / AXES[name]).axis(str(scenario.axis))
-    file = "config/drive-delay1.yaml" if "delay1" in name else "config/drive.yaml"
-    drive = load_config(ROOT / file).axes[0]
+        file = ROOT / AXES[name]
+        return file, load_config(file).axis(str(scenario.axis))
+    file = ROOT / ("config/drive-delay1.yaml" if "delay1" in name else "config/drive.yaml")
+    drive = load_config(file).axes[0]
     if abs(drive.sample_time_s - scenario.sample_time_s) > 1e-12:
         drive = at_sample_time(drive, scenario.sample_time_s)
-    return drive
+    return file, drive
 
 
-def first(scenario: Scenario) -> Scenario:
+def first_segment(scenario: Scenario) -> Scenario:
+    """The scenario's first motor throughout, without its faults."""
     plant = dataclasses.replace(scenario.plant, segments=scenario.plant.segments[:1])
     return dataclasses.replace(scenario, plant=plant, faults=())
+
+
+def truth(scenario: Scenario) -> tuple[float, float, float]:
+    """The sampled (a, b, d) of the scenario's first motor."""
+    s = scenario.plant.segments[0]
+    theta = discretize(
+        s.inertia_kg_m2,
+        s.viscous_friction_nm_s,
+        s.torque_constant_nm,
+        s.load_torque_nm,
+        scenario.sample_time_s,
+    )
+    return theta.a, theta.b, theta.d
 
 
 def with_suggestion(drive: DriveConfig, scenario: Scenario) -> DriveConfig:
     """The config with identify's estimator keys and delay (its reference model kept)."""
     options = Options()
     s = analyse(
-        run_sim(first(scenario), drive, options), drive, steps_for(drive, options, scenario)
+        run_sim(first_segment(scenario), drive, options), drive, steps_for(drive, options, scenario)
     ).suggestion
     assert isinstance(drive.estimator, RlsConfig)  # (the shipped configs' kind)
     est = dataclasses.replace(
@@ -81,21 +99,12 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for path in files:
         for sc in load_scenarios(path):
-            drive = shipped(path, sc)
-            seg = sc.plant.segments[0]
-            true = np.array(
-                discretize(
-                    seg.inertia_kg_m2,
-                    seg.viscous_friction_nm_s,
-                    seg.torque_constant_nm,
-                    seg.load_torque_nm,
-                    sc.sample_time_s,
-                )
-            )
+            drive = shipped_config(path, sc)[1]
+            true = np.array(truth(sc))
             amplitude = settings(drive, Options()).amplitude
             errors, torque_err, right = [], [], 0
             for seed in range(args.seeds):
-                run = dataclasses.replace(first(sc), seed=sc.seed + seed)
+                run = dataclasses.replace(first_segment(sc), seed=sc.seed + seed)
                 outcome = run_sim(run, drive, Options(seed=seed + 1))
                 best = analyse(outcome, drive, ((0.0, 5.0),)).found.best
                 found = np.array([best.a, best.b, best.d])
