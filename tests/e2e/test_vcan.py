@@ -83,9 +83,10 @@ def commands(frames: list[tuple[int, bytes]]) -> list[tuple[float, bool]]:
     return out
 
 
-def diagnose(telemetry_csv: Path, daemon_log: str) -> str:
+def diagnose(telemetry_csv: Path, daemon_log: str, emulator_log: str = "") -> str:
     """What a failed tracking check needs: the largest prediction errors with their
-    sample's latency and estimates, late samples, the daemon's status lines."""
+    sample's latency and estimates, late samples, the daemon's status lines, the
+    emulator's warnings."""
     rows = list(csv.DictReader(telemetry_csv.open()))
     worst = sorted(rows, key=lambda r: -abs(float(r["prediction_error"] or 0.0)))[:8]
     late = sum(float(r["latency_us"] or 0.0) > 5000.0 for r in rows)
@@ -95,7 +96,8 @@ def diagnose(telemetry_csv: Path, daemon_log: str) -> str:
         for r in worst
     ]
     status = [line for line in daemon_log.splitlines() if "status:" in line or "supervisor" in line]
-    return "\n".join([f"{late} of {len(rows)} samples over 5 ms", *lines, *status[-8:]])
+    drive = [line for line in emulator_log.splitlines() if "WARNING" in line or "ERROR" in line]
+    return "\n".join([f"{late} of {len(rows)} samples over 5 ms", *lines, *status[-8:], *drive])
 
 
 def tracking_rms(truth_csv: Path, telemetry_csv: Path, settle_s: float) -> float:
@@ -138,8 +140,10 @@ def test_tracks_like_the_sim_then_sigterm_puts_zero_torque_on_the_bus(
             tmp_path / "daemon.txt",
         ) as daemon:
             wait_for(tmp_path / "daemon.txt", "started:")
+            # the drive's watchdog at 0.3 s: TCG stalls of 60-80 ms in the VM's first seconds
+            # tripped its 3 periods (the SIGKILL test below keeps them)
             with process(
-                emulate(vcan0, truth, str(duration)),
+                [*emulate(vcan0, truth, str(duration)), "--watchdog-timeout", "0.3"],
                 tmp_path / "emulator.txt",
             ) as emulator:
                 assert emulator.wait(duration + 120) == 0
@@ -167,7 +171,7 @@ def test_tracks_like_the_sim_then_sigterm_puts_zero_torque_on_the_bus(
     )
     sim = simulate(scenario, load_drive_config(ROOT / CONFIG)).summary["rms_tracking_error"]
     if rms > 1.25 * sim + 0.01:
-        why = diagnose(telemetry, daemon_log)
+        why = diagnose(telemetry, daemon_log, (tmp_path / "emulator.txt").read_text())
         pytest.fail(f"tracking {rms:.5f} rad/s against the sim's {sim:.5f}\n{why}")
     # the candump log the daemon wrote replays through python-can and its frames are valid
     frames = read_can_log(canlog)
