@@ -26,7 +26,7 @@ $(VENV)/.installed-demo: $(SOURCES) | $(BIN)/python
 
 $(VENV)/.installed-test: $(SOURCES) | $(BIN)/python
 	@if [ "$$DRIVECTL_PURE_PYTHON" = 1 ]; then $(DROP_NATIVE); fi
-	$(PIP) install -e '.[test,plot,bench]'
+	$(PIP) install -e '.[test,plot,bench,sweep]'
 	$(MARK_NATIVE)
 	touch $@
 

@@ -24,6 +24,7 @@ from drivectl.operator_cli import add_operator_commands
 from drivectl.output import axis_file
 from drivectl.progress import progress
 from drivectl.protocols.registry import PROTOCOLS
+from drivectl.sweep.cli import add_sweep_command
 
 if TYPE_CHECKING:
     from drivectl.config import DriveConfig, MachineConfig
@@ -152,10 +153,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 def _wired_config(args: argparse.Namespace) -> MachineConfig:
     """``--config`` with the command line's --profile, --firmware and --node-id (which only
     a single-axis config takes)."""
-    from drivectl.config import load_config
+    from drivectl.config import load_config_with
     from drivectl.errors import ConfigError
 
-    machine = load_config(args.config)
+    machine = load_config_with(args.config, _sets(getattr(args, "set", [])))
     if len(machine.axes) == 1:
         wired = _with_wire(machine.axes[0], args.profile, args.firmware, args.node_id)
         return dataclasses.replace(machine, axes=(wired,))
@@ -167,6 +168,20 @@ def _wired_config(args: argparse.Namespace) -> MachineConfig:
             f"{len(machine.axes)} axes",
         )
     return machine
+
+
+def _sets(items: Sequence[str]) -> list[tuple[str, Any]]:
+    """``--set KEY=VALUE`` items: (key, the value read as YAML)."""
+    from drivectl.config import yaml_value
+    from drivectl.errors import ConfigError
+
+    out = []
+    for item in items:
+        key, eq, text = item.partition("=")
+        if not eq or not key:
+            raise ConfigError("the command line", "--set", "KEY=VALUE", repr(item))
+        out.append((key, yaml_value(text)))
+    return out
 
 
 def _with_wire(
@@ -339,6 +354,13 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     sim.add_argument("--seed", type=int, help="override the scenario's seed")
     sim.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change a key of the config (dotted path, YAML value): --set estimator.kind=rls",
+    )
+    sim.add_argument(
         "--can-log", help="the controller side's frames at simulated time: .log, .asc or .blf"
     )
     _wire_arguments(sim)
@@ -376,6 +398,7 @@ def build_parser() -> argparse.ArgumentParser:
     chk.set_defaults(func=cmd_check)
 
     add_operator_commands(sub)
+    add_sweep_command(sub)
 
     emu = sub.add_parser("emulate", help="play the drive and motor of a scenario on a CAN bus")
     emu.add_argument("scenario", help="scenario YAML file")

@@ -52,3 +52,8 @@ class IdentifyError(DrivectlError, RuntimeError):
 class BringUpError(DrivectlError, RuntimeError):
     """A drive's configuration before the loop failed: one line naming the object, what was
     expected and what came back (an SDO abort by name)."""
+
+
+class SweepError(DrivectlError, RuntimeError):
+    """``drivectl sweep`` cannot go on: its output holds another spec's runs, the cluster
+    is unreachable or its workers lack drivectl (one line: which, expected, got)."""

@@ -9,12 +9,16 @@ from contextlib import contextmanager
 from typing import Any
 
 Update = Callable[[int, int], None]  # (done, total)
+Note = Callable[[], str]  # what the bar shows after the rate ("3 failed")
 
 
 @contextmanager
-def progress(description: str, unit: str, console: Any = None) -> Iterator[Update | None]:
+def progress(
+    description: str, unit: str, console: Any = None, note: Note | None = None
+) -> Iterator[Update | None]:
     """An ``update(done, total)`` for a job's progress, or None when stderr is no terminal
-    (the caller then skips its calls).  ``console``: rich's, for tests."""
+    (the caller then skips its calls).  ``console``: rich's, for tests; ``note``: asked
+    at each update for a text shown after the rate."""
     from rich.console import Console
     from rich.progress import (
         BarColumn,
@@ -46,6 +50,8 @@ def progress(description: str, unit: str, console: Any = None) -> Iterator[Updat
         def update(done: int, total: int) -> None:
             speed = bar.tasks[0].speed
             rate = f"{speed:,.0f} {unit}/s" if speed else ""
+            if note is not None:
+                rate = f"{rate}  {note()}"
             bar.update(task, completed=done, total=total, rate=rate)
 
         yield update

@@ -44,6 +44,8 @@ COLUMNS = (
 _I = {name: i for i, name in enumerate(COLUMNS)}
 _T, _VELOCITY, _MODEL = _I["time_s"], _I["velocity"], _I["reference_model"]
 _EPS, _SATURATED, _ADAPTED = _I["prediction_error"], _I["saturated"], _I["adapted"]
+_STATE = _I["state"]
+_STOPPING = 3.0  # State.STOPPING: it and the states after it stop the motor
 PLOT_ROWS = 20_000  # the plots' copy of a long run holds between half this and this many
 _CSV_ROW = ",".join(["%.10g"] * len(COLUMNS)) + "\n"  # np.savetxt's format, a row at a time
 _CSV_FLUSH_ROWS = 4096
@@ -68,6 +70,8 @@ class RunRecord:
         self._eps_n = 0
         self._saturated = 0
         self._adapted = 0
+        self._worst_state = 0.0
+        self._first_stop_s = math.nan
         self._last: tuple[float, ...] = ()
         self._csv: TextIO | None = None
         self._lines: list[str] = []
@@ -94,6 +98,11 @@ class RunRecord:
             self._saturated += 1
         if row[_ADAPTED] == 1.0:
             self._adapted += 1
+        state = row[_STATE]
+        if state > self._worst_state:  # (the states are in order of how far from running)
+            self._worst_state = state
+            if state >= _STOPPING and not finite(self._first_stop_s):
+                self._first_stop_s = row[_T]
         if self._csv is not None:
             self._lines.append(_CSV_ROW % row)
             if len(self._lines) >= _CSV_FLUSH_ROWS:
@@ -144,6 +153,8 @@ class RunRecord:
             ),
             "saturated_samples": self._saturated,
             "adapted_samples": self._adapted,
+            "worst_state": int(self._worst_state),
+            "first_stop_s": self._first_stop_s if finite(self._first_stop_s) else None,
             "final_true": {
                 "a": float(last[_I["a_true"]]),
                 "b": float(last[_I["b_true"]]),

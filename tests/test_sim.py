@@ -54,6 +54,25 @@ def test_lesson_scenario_rms_through_the_cli(
     assert summary["max_abs_tracking_error"] >= summary["rms_tracking_error"]
 
 
+def test_set_changes_a_config_key_and_a_bad_one_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # --set estimator.kind=normalized_gradient on the lesson's config is its law's replica
+    sets = ["--set", "estimator.kind=normalized_gradient"]
+    assert main(["sim", LESSON, "--config", LESSON_DRIVE, *sets, "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["estimator"] == "normalized_gradient"
+    assert summary["rms_tracking_error"] == pytest.approx(LESSON_RMS, abs=1e-5)
+    for bad, expected in (
+        ("estimator.kind=kalman", "with --set: estimator.kind: expected one of"),
+        ("estimator", "--set: expected KEY=VALUE, got 'estimator'"),
+        ("wire.node_id.x=1", "wire.node_id.x: expected a key path into the config"),
+    ):
+        assert main(["sim", LESSON, "--config", DRIVE, "--set", bad]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and expected in err, err
+
+
 def test_out_dir_has_samples_summary_and_plots(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

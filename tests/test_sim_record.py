@@ -49,3 +49,22 @@ def test_a_long_run_kept_for_plots_has_the_same_summary_and_csv(tmp_path: Path) 
     stride = round((kept.columns["time_s"][1] - kept.columns["time_s"][0]) / 0.001)
     for name in ("velocity", "state", "a_hat"):
         np.testing.assert_array_equal(kept.columns[name], full.columns[name][::stride])
+
+
+def test_the_worst_state_and_the_first_stop() -> None:
+    scenario = load_scenario(ROOT / "config/scenarios/lesson.yaml")
+    state = COLUMNS.index("state")
+
+    def summary(states: list[float]) -> dict[str, object]:
+        record = RunRecord(scenario, keep="plot")
+        for k, s in enumerate(states):
+            row = [0.0] * len(COLUMNS)
+            row[0], row[state] = 0.02 * k, s
+            record.add(k, tuple(row))
+        return record.summary(scenario, 1)
+
+    # INIT, ADAPTIVE, FALLBACK, ADAPTIVE, STOPPING (at 0.08 s), SAFE_STOP, a nan row
+    stopped = summary([0.0, 1.0, 2.0, 1.0, 3.0, 4.0, float("nan")])
+    assert (stopped["worst_state"], stopped["first_stop_s"]) == (4, 0.08)
+    running = summary([0.0, 1.0, 2.0, 1.0])
+    assert (running["worst_state"], running["first_stop_s"]) == (2, None)

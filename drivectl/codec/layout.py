@@ -10,15 +10,26 @@ a finite value in its range; a double (64 bits) is refused at compile time.
 
 from __future__ import annotations
 
+import functools
 import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from types import CodeType
 from typing import Any, TypeVar, cast
 
 import cantools
 
 from drivectl.errors import FrameError
 from drivectl.fast import new_record
+
+
+@functools.lru_cache(maxsize=256)
+def _code(source: str, filename: str) -> CodeType:
+    """The generated source compiled once per process: a sweep builds the same codecs for
+    every run (7 % of a lesson run's time; tools/bench_sweep.py).  The code object holds
+    no state: each ``_compile`` runs it in a scope of its own."""
+    return compile(source, filename, "exec")
+
 
 NON_FINITE = "non_finite"
 OUT_OF_RANGE = "out_of_range"
@@ -198,7 +209,7 @@ class MessageLayout:
             "NON_FINITE": NON_FINITE,
             "OUT_OF_RANGE": OUT_OF_RANGE,
         }
-        exec(compile(source, f"<layout {self.name}>", "exec"), scope)
+        exec(_code(source, f"<layout {self.name}>"), scope)
         return scope[fn]
 
     def source(self) -> str:

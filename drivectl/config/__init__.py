@@ -6,11 +6,16 @@ Every bad input raises ``ConfigError`` with one line: ``<file>: <key path>: expe
 """
 
 from drivectl.config.load import (
+    config_from,
     load_config,
+    load_config_with,
     load_drive_config,
     load_scenario,
     load_scenarios,
     read_yaml,
+    scenarios_from,
+    yaml_text,
+    yaml_value,
 )
 from drivectl.config.model import (
     MAX_BLOCK_SAMPLES,
@@ -45,10 +50,15 @@ __all__ = [
     "Scenario",
     "at_sample_time",
     "bounds_note",
+    "config_from",
     "load_config",
+    "load_config_with",
     "load_drive_config",
     "load_scenario",
     "load_scenarios",
     "read_yaml",
+    "scenarios_from",
     "with_kind",
+    "yaml_text",
+    "yaml_value",
 ]

@@ -7,7 +7,9 @@ with one line: ``<file>: <key path>: expected <what>, got <what>``.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -25,6 +27,7 @@ from drivectl.config.model import (
     RlsConfig,
     Scenario,
 )
+from drivectl.config.overrides import KeyPathError, set_key
 from drivectl.config.reference import reference_profile
 from drivectl.config.schema import Node
 from drivectl.config.service import BUS_KEYS, SERVICE_KEYS, parse_service
@@ -61,11 +64,42 @@ AXIS_KEYS = ("sample_time", "reference_model", "estimator", "control")
 AXIS_NAME = re.compile(r"[A-Za-z0-9_-]{1,32}")
 
 
+def yaml_value(text: str) -> Any:
+    """One value written in YAML (a command line's ``KEY=VALUE``): ``0.2``, ``rls``, ``[1, 2]``."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+
+def yaml_text(document: Any) -> str:
+    """A document as YAML, keys in their order (what ``read_yaml`` reads back the same)."""
+    return str(yaml.safe_dump(document, sort_keys=False, allow_unicode=True))
+
+
 def load_config(path: str | Path) -> MachineConfig:
     """A drive config: one axis (the keys at the top) or several (``axes:``, the bus's keys
     at the top)."""
+    return config_from(read_yaml(path), Path(path).resolve().parent)
+
+
+def load_config_with(path: str | Path, changes: Sequence[tuple[str, Any]]) -> MachineConfig:
+    """``load_config`` with keys of the file changed first (``drivectl sim --set``)."""
+    if not changes:
+        return load_config(path)
     root = read_yaml(path)
-    base = Path(path).resolve().parent
+    document = root.value
+    for key, value in changes:
+        try:
+            document = set_key(document, key, value)
+        except KeyPathError as exc:
+            raise ConfigError(root.source, key, "a key path into the config", str(exc)) from None
+    return config_from(Node(f"{root.source} with --set", "", document), Path(path).resolve().parent)
+
+
+def config_from(root: Node, base: Path) -> MachineConfig:
+    """``load_config`` of a document already read (``root``; its relative paths from ``base``):
+    what ``drivectl sweep`` and ``sim --set`` build from a config with keys changed."""
     if not isinstance(root.value, dict) or "axes" not in root.value:
         root.keys(required=AXIS_KEYS, optional=(*SERVICE_KEYS, "name"))
         name = _name(root["name"]) if "name" in root else DEFAULT_AXIS_NAME
@@ -273,7 +307,11 @@ def load_scenarios(path: str | Path) -> tuple[Scenario, ...]:
     """A scenario: one motor (the keys at the top) or one per axis (``axes:``, each item
     named after the config's axis it plays, its seed by default the file's plus its place),
     all on one clock for ``duration``."""
-    root = read_yaml(path)
+    return scenarios_from(read_yaml(path))
+
+
+def scenarios_from(root: Node) -> tuple[Scenario, ...]:
+    """``load_scenarios`` of a document already read."""
     if not isinstance(root.value, dict) or "axes" not in root.value:
         root.keys(
             required=("name", "duration", "sample_time", "seed", "plant", "reference"),
