@@ -174,7 +174,10 @@ def test_an_axis_error_mid_run_stops_within_a_sample_with_its_name(
         process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon,
     ):
         wait_for(tmp_path / "daemon.txt", "started:")
-        args = emulate(config, tmp_path / "truth.csv", "9", str(scenario))
+        # the watchdog at 0.3 s (a VM stall tripped the 3 periods once, before the scripted
+        # error): the watchdog is the SIGKILL test's, this one's is the axis error
+        args = [*emulate(config, tmp_path / "truth.csv", "9", str(scenario))]
+        args += ["--watchdog-timeout", "0.3"]
         with process(args, tmp_path / "emulator.txt") as emulator:
             assert emulator.wait(120) == 0
         daemon.send_signal(signal.SIGTERM)
