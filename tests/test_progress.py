@@ -29,3 +29,16 @@ def test_a_bar_with_count_rate_and_time_left_on_a_terminal() -> None:
     text = out.getvalue()
     assert "sim" in text and "60000/100000" in text and "60%" in text
     assert "samples/s" in text and "left" in text
+
+
+def test_a_note_shows_after_the_rate() -> None:
+    out = io.StringIO()
+    console = Console(file=out, force_terminal=True, width=120)
+    failed = [0]
+    with progress("sweep", "runs", console, note=lambda: f"{failed[0]} failed") as update:
+        assert update is not None
+        for done in range(0, 41, 10):
+            failed[0] = done // 20
+            update(done, 100)
+            time.sleep(0.02)
+    assert "2 failed" in out.getvalue() and "40/100" in out.getvalue()

@@ -43,24 +43,40 @@ def process(args: list[str], log: Path) -> Iterator[subprocess.Popen[str]]:
                 proc.wait(10)
 
 
+# The emulated drives' command watchdog in the VM tests: 1 s instead of the default 3
+# periods, which TCG's stalls (60 to 80 ms at the first samples, 0.34 s in one CI run's
+# identify, a second at times in a process's first seconds) trip at random, stopping runs
+# that test something else; the tests of the watchdog itself (SIGKILL) keep the default.
+VM_WATCHDOG = ["--watchdog-timeout", "1.0"]
+
+
 def emulate(
-    channel: str, truth: Path, duration: str, scenario: str = SCENARIO, config: str = CONFIG
+    channel: str,
+    truth: Path,
+    duration: str,
+    scenario: str = SCENARIO,
+    config: str = CONFIG,
+    watchdog: list[str] = VM_WATCHDOG,
 ) -> list[str]:
-    """The emulator process of these tests: the delay-1 lesson on ``channel``."""
-    return drivectl(
-        "emulate",
-        scenario,
-        "--config",
-        config,
-        "--can-interface",
-        "socketcan",
-        "--can-channel",
-        channel,
-        "--truth",
-        str(truth),
-        "--duration",
-        duration,
-    )
+    """The emulator process of these tests: the delay-1 lesson on ``channel``
+    (``watchdog=[]``: the drive's own)."""
+    return [
+        *drivectl(
+            "emulate",
+            scenario,
+            "--config",
+            config,
+            "--can-interface",
+            "socketcan",
+            "--can-channel",
+            channel,
+            "--truth",
+            str(truth),
+            "--duration",
+            duration,
+        ),
+        *watchdog,
+    ]
 
 
 def wait_for(path: Path, text: str, timeout_s: float = 120.0) -> None:
@@ -140,10 +156,8 @@ def test_tracks_like_the_sim_then_sigterm_puts_zero_torque_on_the_bus(
             tmp_path / "daemon.txt",
         ) as daemon:
             wait_for(tmp_path / "daemon.txt", "started:")
-            # the drive's watchdog at 0.3 s: TCG stalls of 60-80 ms in the VM's first seconds
-            # tripped its 3 periods (the SIGKILL test below keeps them)
             with process(
-                [*emulate(vcan0, truth, str(duration)), "--watchdog-timeout", "0.3"],
+                emulate(vcan0, truth, str(duration)),
                 tmp_path / "emulator.txt",
             ) as emulator:
                 assert emulator.wait(duration + 120) == 0
@@ -189,7 +203,7 @@ def test_sigkill_of_the_daemon_lets_the_drive_watchdog_zero_the_torque(
     with process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon:
         wait_for(tmp_path / "daemon.txt", "started:")
         with process(
-            emulate(vcan0, truth, "10"),
+            emulate(vcan0, truth, "10", watchdog=[]),
             tmp_path / "emulator.txt",
         ) as emulator:
             wait_for(tmp_path / "daemon.txt", "adaptive loop running")

@@ -15,6 +15,7 @@ from drivectl.codec import DrivectlProfile, compile_dbc
 
 from .conftest import ROOT, drivectl
 from .test_vcan import (
+    VM_WATCHDOG,
     assert_watchdog_zeroed_the_torque,
     emulate,
     process,
@@ -28,9 +29,11 @@ SCENARIO = "config/scenarios/axes/two-axes.yaml"
 AXES = {"x": 1, "y": 2}
 
 
-def emulate_both(channel: str, truth: Path, duration: str) -> list[str]:
+def emulate_both(
+    channel: str, truth: Path, duration: str, watchdog: list[str] = VM_WATCHDOG
+) -> list[str]:
     """One emulator process for both axes: its truth in truth-x.csv and truth-y.csv."""
-    return emulate(channel, truth, duration, SCENARIO, CONFIG)
+    return emulate(channel, truth, duration, SCENARIO, CONFIG, watchdog)
 
 
 def truth_of(tmp_path: Path, name: str) -> list[dict[str, str]]:
@@ -68,9 +71,6 @@ def test_two_axes_track_then_sigterm_leaves_zero_torque_on_both(vcan0: str, tmp_
     ):
         wait_for(tmp_path / "daemon.txt", "warmed up:")
         args = emulate_both(vcan0, tmp_path / "truth.csv", "12")
-        # room for the VM's stalls (TCG: a first sample 60 to 80 ms late on a busy host)
-        # in the drives' command watchdogs: this test is about tracking and the stop
-        args += ["--watchdog-timeout", "0.3"]
         with process(args, tmp_path / "emulator.txt") as emulator:
             wait_until_both_run(tmp_path / "daemon.txt")
             assert emulator.wait(120) == 0
@@ -102,7 +102,7 @@ def test_two_axes_track_then_sigterm_leaves_zero_torque_on_both(vcan0: str, tmp_
 def test_sigkill_of_the_daemon_trips_both_drive_watchdogs(vcan0: str, tmp_path: Path) -> None:
     with process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon:
         wait_for(tmp_path / "daemon.txt", "warmed up:")
-        args = emulate_both(vcan0, tmp_path / "truth.csv", "10")
+        args = emulate_both(vcan0, tmp_path / "truth.csv", "10", watchdog=[])
         with process(args, tmp_path / "emulator.txt") as emulator:
             wait_until_both_run(tmp_path / "daemon.txt")
             time.sleep(4.0)  # the reference is at 6 rad/s: real torque flows on both
@@ -144,8 +144,7 @@ def test_the_two_axes_of_an_odrive_run_to_sigterm_and_are_left_idle(
     text = (ROOT / "config/scenarios/axes/odrive-two-axes.yaml").read_text()
     assert text.count("sample_time: 0.01") == 1
     scenario.write_text(text.replace("sample_time: 0.01", f"sample_time: {VM_SAMPLE_TIME}"))
-    emulator_args = [*emulate(vcan0, tmp_path / "truth.csv", "60", str(scenario), str(config))]
-    emulator_args += ["--watchdog-timeout", "0.3"]
+    emulator_args = emulate(vcan0, tmp_path / "truth.csv", "60", str(scenario), str(config))
     with (
         sniffing(vcan0, tmp_path / "candump.log"),
         process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon,

@@ -15,7 +15,7 @@ from drivectl.core.zoh import discretize
 from drivectl.transport import read_can_log
 
 from .conftest import ROOT, drivectl
-from .test_vcan import LAYOUTS, process
+from .test_vcan import LAYOUTS, VM_WATCHDOG, process
 
 CONFIG = "config/drive.yaml"
 
@@ -57,6 +57,7 @@ def emulator(scenario: Path, channel: str) -> list[str]:
         "--can-channel",
         channel,
         "--forever",
+        *VM_WATCHDOG,
     )
 
 

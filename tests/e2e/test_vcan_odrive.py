@@ -16,7 +16,13 @@ from drivectl.sim import simulate
 from drivectl.transport import read_can_log
 
 from .conftest import ROOT, drivectl
-from .test_vcan import assert_watchdog_zeroed_the_torque, process, sniffing, wait_for
+from .test_vcan import (
+    VM_WATCHDOG,
+    assert_watchdog_zeroed_the_torque,
+    process,
+    sniffing,
+    wait_for,
+)
 
 SCENARIO = "config/scenarios/lesson.yaml"
 NODE = 3
@@ -38,10 +44,16 @@ def odrive_config(tmp_path: Path, channel: str) -> Path:
     return path
 
 
-def emulate(config: Path, truth: Path, duration: str, scenario: str = SCENARIO) -> list[str]:
-    return drivectl(
-        "emulate", scenario, "--config", str(config), "--truth", str(truth), "--duration", duration
-    )
+def emulate(
+    config: Path,
+    truth: Path,
+    duration: str,
+    scenario: str = SCENARIO,
+    watchdog: list[str] = VM_WATCHDOG,
+) -> list[str]:
+    """The emulated ODrive (``watchdog=[]``: its own, 3 periods)."""
+    args = ["--truth", str(truth), "--duration", duration, *watchdog]
+    return drivectl("emulate", scenario, "--config", str(config), *args)
 
 
 def decoded(frames: list, name: str) -> list[tuple[float, dict]]:  # type: ignore[type-arg]
@@ -75,14 +87,14 @@ def test_an_odrive_tracks_and_sigterm_leaves_it_idle_with_zero_torque(
     vcan0: str, tmp_path: Path
 ) -> None:
     config = odrive_config(tmp_path, vcan0)
-    # the VM (TCG) stalls a process for 100 ms and more at times: here the drive's watchdog
-    # and the heartbeat timeout are given room for that (their own tests keep the defaults)
+    # the VM (TCG) stalls a process for 100 ms and more at times: here the heartbeat
+    # timeout is given room for that (as the drive's watchdog is: VM_WATCHDOG)
     text = config.read_text().replace("  node_id: 3\n", "  node_id: 3\n  heartbeat_timeout: 1.0\n")
     config.write_text(text)
     truth, telemetry = tmp_path / "truth.csv", tmp_path / "telemetry.csv"
     duration = 12.0
     run = drivectl("run", "--config", str(config), "--telemetry", str(telemetry))
-    emulator_args = [*emulate(config, truth, "60"), "--watchdog-timeout", "0.3"]
+    emulator_args = emulate(config, truth, "60")
     with (
         sniffing(vcan0, tmp_path / "candump.log"),
         process(run, tmp_path / "daemon.txt") as daemon,
@@ -154,7 +166,9 @@ def test_sigkill_of_the_daemon_lets_the_odrive_watchdog_disarm_it(
     truth = tmp_path / "truth.csv"
     with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
         wait_for(tmp_path / "daemon.txt", "started:")
-        with process(emulate(config, truth, "10"), tmp_path / "emulator.txt") as emulator:
+        with process(
+            emulate(config, truth, "10", watchdog=[]), tmp_path / "emulator.txt"
+        ) as emulator:
             wait_for(tmp_path / "daemon.txt", "adaptive loop running")
             time.sleep(4.0)  # at 6 rad/s: torque flows
             daemon.send_signal(signal.SIGKILL)
@@ -174,10 +188,7 @@ def test_an_axis_error_mid_run_stops_within_a_sample_with_its_name(
         process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon,
     ):
         wait_for(tmp_path / "daemon.txt", "started:")
-        # the watchdog at 0.3 s (a VM stall tripped the 3 periods once, before the scripted
-        # error): the watchdog is the SIGKILL test's, this one's is the axis error
-        args = [*emulate(config, tmp_path / "truth.csv", "9", str(scenario))]
-        args += ["--watchdog-timeout", "0.3"]
+        args = emulate(config, tmp_path / "truth.csv", "9", str(scenario))
         with process(args, tmp_path / "emulator.txt") as emulator:
             assert emulator.wait(120) == 0
         daemon.send_signal(signal.SIGTERM)
