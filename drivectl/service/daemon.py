@@ -166,7 +166,6 @@ class Daemon:
             log.info("sd_notify: READY=1 at monotonic %d us", ready_ns // 1000)
         stall_at = None if self._stall_after_s is None else start + self._stall_after_s
         runs = self.runs
-        max_drain = self._max_drain
         # an axis whose protocol the controller clocks (its first SYNC due since bring-up)
         clocked = any(math.isfinite(r.controller.protocol.cycle_due_s) for r in runs)
         try:
@@ -180,20 +179,16 @@ class Daemon:
                     notifier.watchdog()
                 wait = RECV_POLL_S
                 if clocked:  # the SYNCs due, and the wait to the next one
-                    wait = self._cycle(now, can_log)
-                frame = transport.recv(wait)
-                drained = 0
-                while frame is not None:
-                    if stall_at is not None and now >= stall_at:
-                        log.warning("test fault: the loop stalls now (DRIVECTL_TEST_FAULT)")
-                        while not self.stop.is_set():
-                            time.sleep(0.05)
+                    # what queued while the loop was away goes before the SYNCs now due: a
+                    # drive's EMCY that came during a stall stops the loop before the
+                    # drive's next cycle (at most max_drain frames: a flood cannot starve
+                    # the SYNC)
+                    if not self._drain(transport.recv(0.0), now, stall_at, can_log):
                         return 0
-                    self._handle(frame, start, can_log)
-                    # what queued meanwhile goes first: the feedback timeout below must not
-                    # fire on a slow sample while the next one waits in the socket
-                    drained += 1
-                    frame = transport.recv(0.0) if drained < max_drain else None
+                    now = monotonic()
+                    wait = self._cycle(now, can_log)
+                if not self._drain(transport.recv(wait), now, stall_at, can_log):
+                    return 0
                 now = monotonic()
                 for r in runs:
                     # the protocol's clock (heartbeats, bring-up) and the feedback timeout
@@ -328,6 +323,26 @@ class Daemon:
             _log_notes(handled.notes, r.prefix)
         if handled.stopped is not None:
             self._stop_group(r, handled, now, can_log)
+
+    def _drain(
+        self, frame: RxFrame | None, now: float, stall_at: float | None, can_log: CanLog | None
+    ) -> bool:
+        """``frame`` and what queued after it (at most max_drain in all), handled; False
+        when the test-only stall began (the loop then ends)."""
+        transport = self.transport
+        drained = 0
+        while frame is not None:
+            if stall_at is not None and now >= stall_at:
+                log.warning("test fault: the loop stalls now (DRIVECTL_TEST_FAULT)")
+                while not self.stop.is_set():
+                    time.sleep(0.05)
+                return False
+            self._handle(frame, self._start, can_log)
+            # what queued meanwhile goes first: the feedback timeout must not fire on a
+            # slow sample while the next one waits in the socket
+            drained += 1
+            frame = transport.recv(0.0) if drained < self._max_drain else None
+        return True
 
     def _cycle(self, now: float, can_log: CanLog | None) -> float:
         """Each clocked axis's frames due now (CANopen's SYNC); the wait to the next one
