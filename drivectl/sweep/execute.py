@@ -15,7 +15,7 @@ from typing import Any, Protocol
 
 from drivectl.errors import SweepError
 from drivectl.sweep.spec import RunTask
-from drivectl.sweep.worker import FIGURES, Batch, Row, identity, run_batch
+from drivectl.sweep.worker import Batch, Row, failed_row, run_batch
 
 
 class Executor(Protocol):
@@ -43,13 +43,7 @@ def batches_of(
 
 def lost(batch: list[RunTask], why: str) -> list[Row]:
     """Failed rows for the runs of a batch that did not come back (``why`` their error)."""
-    rows = []
-    for task in batch:
-        row = identity(task)
-        row.update({name: float("nan") for name in FIGURES})
-        row.update(worst_state="", status="failed", error=why)
-        rows.append(row)
-    return rows
+    return [failed_row(task, why) for task in batch]
 
 
 def _quiet_worker() -> None:
@@ -120,6 +114,7 @@ class DaskCluster:
                 f"--scheduler {address}: expected drivectl {mine} on every worker, got {other}"
             )
         self.workers = len(versions)
+        self._futures: list[Any] = []
         self.name = f"Dask cluster {address}, {self.workers} worker(s)"
 
     def results(self, batches: Sequence[list[RunTask]]) -> Iterator[Batch]:
@@ -135,7 +130,6 @@ class DaskCluster:
             yield batch
 
     def close(self) -> None:
-        futures = getattr(self, "_futures", None)
-        if futures:
-            self._client.cancel(futures)
+        if self._futures:
+            self._client.cancel(self._futures)
         self._client.close()

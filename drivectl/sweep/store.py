@@ -15,7 +15,6 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import Any
 
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -130,7 +129,3 @@ class Store:
         data = self._csv.read_bytes()
         if data and not data.endswith(b"\n"):
             self._csv.write_bytes(data[: data.rfind(b"\n") + 1])
-
-
-def rows_of(table: pa.Table) -> list[dict[str, Any]]:
-    return list(table.to_pylist())

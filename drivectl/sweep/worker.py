@@ -52,16 +52,14 @@ def build(task: RunTask) -> tuple[Scenario, DriveConfig]:
 def run_task(task: RunTask) -> Row:
     from drivectl.sim import simulate
 
-    row = identity(task)
     try:
         scenario, drive = build(task)
         summary = simulate(scenario, drive, keep="plot").summary
     except Exception as exc:  # (any: the row says what, the sweep goes on)
         last = traceback.extract_tb(exc.__traceback__)[-1:]
         at = f" at {Path(last[0].filename).name}:{last[0].lineno}" if last else ""
-        row.update({name: math.nan for name in FIGURES})
-        row.update(worst_state="", status="failed", error=f"{type(exc).__name__}: {exc}{at}")
-        return row
+        return failed_row(task, f"{type(exc).__name__}: {exc}{at}")
+    row = identity(task)
     est, true = summary["final_estimate"], summary["final_true"]
     row.update(
         rms_tracking_error=summary["rms_tracking_error"],
@@ -76,6 +74,14 @@ def run_task(task: RunTask) -> Row:
         status="ok",
         error="",
     )
+    return row
+
+
+def failed_row(task: RunTask, error: str) -> Row:
+    """The row of a run that gave no figures: status ``failed`` and why."""
+    row = identity(task)
+    row.update({name: math.nan for name in FIGURES})
+    row.update(worst_state="", status="failed", error=error)
     return row
 
 
