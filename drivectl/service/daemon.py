@@ -144,6 +144,7 @@ class Daemon:
         stats = self.stats
         monotonic = time.monotonic
         self._log_start()
+        self._drop_stale()
         gc.collect()
         gc.freeze()
         gc.disable()
@@ -359,18 +360,24 @@ class Daemon:
 
     def _bring_up(self) -> None:
         """The protocols' setup before the loop (CANopen's SDO configuration): a failure is
-        BringUpError, one line, and no torque was sent.  What the loop's socket received
-        meanwhile (boot-up, pre-operational heartbeats) is stale and dropped."""
+        BringUpError, one line, and no torque was sent (what the loop's socket received
+        meanwhile is dropped before the loop: _drop_stale)."""
         protocols = [r.controller.protocol for r in self.runs]
         with BringUp(self.machine.bus.can, protocols) as bring_up:
             if not bring_up.protocols:
                 return  # none has a setup: no socket opened, nothing dropped
             bring_up.run_all()
+
+    def _drop_stale(self) -> None:
+        """What the loop's socket received before the loop starts (a drive streaming its
+        feedback through the warm-up, boot-up and pre-operational heartbeats through a
+        bring-up) is stale: dropped, so that the first sample is a fresh one and not the
+        first of a burst of old ones answered at once."""
         dropped = 0
         while self.transport.recv(0.0) is not None:
             dropped += 1
         if dropped:
-            log.info("bring-up: %d frames received meanwhile dropped (stale)", dropped)
+            log.info("%d frames received before the loop started dropped (stale)", dropped)
 
     def _stop_group(self, r: AxisRun, handled: Handled, now: float, can_log: CanLog | None) -> None:
         """``r``'s axis stopped in ``handled``: its safety group's stops go out and are said

@@ -17,7 +17,7 @@ import can
 import pytest
 
 from drivectl.build import make_emulator
-from drivectl.codec import DrivectlProfile, compile_dbc
+from drivectl.codec import DrivectlProfile, DriveFeedback, compile_dbc
 from drivectl.config import load_drive_config, load_scenario
 from drivectl.emulator.runner import run_emulator
 from drivectl.service.daemon import Daemon
@@ -169,3 +169,33 @@ def test_sigterm_sends_zero_torque_twice_flushes_and_exits_0(tmp_path: Path) -> 
     assert True in enabled
     assert len(rows) == len(feedback) - enabled.index(True)
     assert f"telemetry: {len(rows)} rows" in rest
+
+
+def test_feedback_queued_before_the_loop_starts_is_dropped_not_answered(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """A drive that streams while drivectl starts: what its socket held when the loop began
+    (through the warm-up) is stale and dropped; none of it is answered with a command."""
+    caplog.set_level(logging.INFO, logger="drivectl")
+    channel = unique_virtual_channel("stale-test")
+    drive = load_drive_config(ROOT / "config/drive.yaml")
+    service = dataclasses.replace(drive.service, can={"interface": "virtual", "channel": channel})
+    daemon = Daemon(dataclasses.replace(drive, service=service))
+    sniffer = can.Bus(interface="virtual", channel=channel)
+    ours = DrivectlProfile(LAYOUTS, 1)
+    try:
+        with Transport.virtual(channel, []) as drive_bus:
+            for _ in range(5):  # ready, enabled: what the controller would answer at once
+                fb = DriveFeedback(0.0, True, False, False, False, 0, 0)
+                drive_bus.send(ours.feedback_id, ours.encode_feedback(fb))
+            assert daemon.run(duration_s=0.2) == 0
+        seen = []
+        while (m := sniffer.recv(0.0)) is not None:
+            seen.append((m.arbitration_id, bytes(m.data)))
+    finally:
+        sniffer.shutdown()
+        daemon.transport.close()
+    assert "5 frames received before the loop started dropped (stale)" in caplog.text
+    assert daemon.stats.samples == 0
+    # only the stop's two frames: zero torque, enable off
+    assert decode_commands(seen) == [(0.0, False), (0.0, False)]
