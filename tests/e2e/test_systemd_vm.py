@@ -57,7 +57,11 @@ printf '[Service]\\nEnvironment=DRIVECTL_TEST_FAULT=stall-after:3\\n' \\
     > /run/systemd/system/drivectl.service.d/stall.conf
 systemctl daemon-reload
 systemctl start drivectl
-sleep 20
+# (its start-up, 3 s of loop, WatchdogSec=2s, RestartSec=1s: waited for, up to 90 s)
+for i in $(seq 90); do
+    [ "$(systemctl show -p NRestarts --value drivectl)" -ge 1 ] && break
+    sleep 1
+done
 systemctl show -p NRestarts drivectl > /vmio/stall.txt
 systemctl stop drivectl
 rm /run/systemd/system/drivectl.service.d/stall.conf

@@ -8,6 +8,7 @@ import math
 import os
 import signal
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -29,11 +30,52 @@ CONFIG = "config/drive-delay1.yaml"
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 
 
+# A staged process: ``drivectl ARGS`` run by cli.main in a Python that does the command's
+# imports first, then waits for a line on stdin (go()).  A process's start-up is 15 s of
+# TCG (Python, numpy, cantools, python-can): staged, it overlaps the start-up of the one
+# this one must wait for (the daemon listening, the drive booted) instead of following it.
+STAGE = """
+import importlib, sys
+for name in sys.argv[1].split(","):
+    importlib.import_module(name)
+from drivectl.cli import main
+print("staged: imports done", flush=True)
+sys.stdin.readline()
+sys.argv[0] = "drivectl"
+sys.exit(main(sys.argv[2:]))
+"""
+PRELOAD = {  # (python-can imports an interface's module when the bus opens)
+    "emulate": "drivectl.build,drivectl.emulator.runner,drivectl.sim,can.interfaces.socketcan",
+    "run": "drivectl.service.daemon,drivectl.logs,can.interfaces.socketcan",
+}
+
+
+def staged(args: list[str]) -> list[str]:
+    assert args[:3] == drivectl(), args
+    return [sys.executable, "-c", STAGE, PRELOAD[args[3]], *args[3:]]
+
+
+def go(proc: subprocess.Popen[str], log: Path) -> None:
+    """Release a staged process once its imports are done."""
+    wait_for(log, "staged: imports done")
+    assert proc.stdin is not None
+    proc.stdin.write("\n")
+    proc.stdin.flush()
+
+
 @contextmanager
-def process(args: list[str], log: Path) -> Iterator[subprocess.Popen[str]]:
+def process(args: list[str], log: Path, *, stage: bool = False) -> Iterator[subprocess.Popen[str]]:
+    """``args`` as a process with its output in ``log``, killed at the end if still running;
+    ``stage``: staged (above), to be released by go()."""
     with log.open("w") as out:
         proc = subprocess.Popen(
-            args, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, text=True, env=ENV
+            staged(args) if stage else args,
+            cwd=ROOT,
+            stdin=subprocess.PIPE if stage else None,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=ENV,
         )
         try:
             yield proc
@@ -144,23 +186,24 @@ def test_tracks_like_the_sim_then_sigterm_puts_zero_torque_on_the_bus(
         tmp_path / "telemetry.csv",
         tmp_path / "run.log",
     )
+    run = ["run", "--config", CONFIG, "--telemetry", str(telemetry), "--can-log", str(canlog)]
     sniffed = tmp_path / "candump.log"
     # a third process on the bus: candump (can-utils), in the log format python-can reads
     with sniffed.open("w") as out:
         candump = subprocess.Popen(["candump", "-L", vcan0], stdout=out, stderr=subprocess.STDOUT)
     try:
-        with process(
-            drivectl(
-                "run", "--config", CONFIG, "--telemetry", str(telemetry), "--can-log", str(canlog)
-            ),
-            tmp_path / "daemon.txt",
-        ) as daemon:
-            wait_for(tmp_path / "daemon.txt", "started:")
-            with process(
-                emulate(vcan0, truth, str(duration)),
-                tmp_path / "emulator.txt",
-            ) as emulator:
-                assert emulator.wait(duration + 120) == 0
+        with (
+            process(
+                drivectl(*run),
+                tmp_path / "daemon.txt",
+            ) as daemon,
+            process(
+                emulate(vcan0, truth, str(duration)), tmp_path / "emulator.txt", stage=True
+            ) as emulator,
+        ):
+            wait_for(tmp_path / "daemon.txt", "warmed up:")
+            go(emulator, tmp_path / "emulator.txt")
+            assert emulator.wait(duration + 120) == 0
             daemon.send_signal(signal.SIGTERM)
             assert daemon.wait(30) == 0
         time.sleep(0.5)
@@ -200,16 +243,18 @@ def test_sigkill_of_the_daemon_lets_the_drive_watchdog_zero_the_torque(
     vcan0: str, tmp_path: Path
 ) -> None:
     truth = tmp_path / "truth.csv"
-    with process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon:
-        wait_for(tmp_path / "daemon.txt", "started:")
-        with process(
-            emulate(vcan0, truth, "10", watchdog=[]),
-            tmp_path / "emulator.txt",
-        ) as emulator:
-            wait_for(tmp_path / "daemon.txt", "adaptive loop running")
-            time.sleep(4.0)  # the reference is at 6 rad/s: real torque flows
-            daemon.send_signal(signal.SIGKILL)
-            assert emulator.wait(120) == 0
+    with (
+        process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon,
+        process(
+            emulate(vcan0, truth, "10", watchdog=[]), tmp_path / "emulator.txt", stage=True
+        ) as emulator,
+    ):
+        wait_for(tmp_path / "daemon.txt", "warmed up:")
+        go(emulator, tmp_path / "emulator.txt")
+        wait_for(tmp_path / "daemon.txt", "adaptive loop running")
+        time.sleep(4.0)  # the reference is at 6 rad/s: real torque flows
+        daemon.send_signal(signal.SIGKILL)
+        assert emulator.wait(120) == 0
     assert_watchdog_zeroed_the_torque(truth, tmp_path / "emulator.txt")
 
 
@@ -253,10 +298,11 @@ def run_with_fault(channel: str, tmp_path: Path, faults: str, duration: str) -> 
     with (
         sniffing(channel, tmp_path / "candump.log"),
         process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon,
+        process(args, tmp_path / "emulator.txt", stage=True) as emulator,
     ):
-        wait_for(tmp_path / "daemon.txt", "started:")
-        with process(args, tmp_path / "emulator.txt") as emulator:
-            assert emulator.wait(float(duration) + 120) == 0
+        wait_for(tmp_path / "daemon.txt", "warmed up:")
+        go(emulator, tmp_path / "emulator.txt")
+        assert emulator.wait(float(duration) + 120) == 0
         daemon.send_signal(signal.SIGTERM)
         assert daemon.wait(30) == 0
     return list(read_can_log(tmp_path / "candump.log"))
@@ -338,15 +384,18 @@ def test_withdrawing_enable_ramps_to_standstill_then_torque_off(vcan0: str, tmp_
                 time.sleep(0.02)
 
     sender = threading.Thread(target=send_setpoints, daemon=True)
-    with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
-        wait_for(tmp_path / "daemon.txt", "started:")
+    with (
+        process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon,
+        process(emulate(vcan0, truth, "12"), tmp_path / "emulator.txt", stage=True) as emulator,
+    ):
+        wait_for(tmp_path / "daemon.txt", "warmed up:")
         sender.start()
-        with process(emulate(vcan0, truth, "12"), tmp_path / "emulator.txt") as emulator:
-            wait_for(tmp_path / "daemon.txt", "adaptive loop running")
-            time.sleep(4.0)  # up to 6 rad/s
-            phase["enable"] = False
-            wait_for(tmp_path / "daemon.txt", "STOPPING -> SAFE_STOP on stopped", 30.0)
-            assert emulator.wait(120) == 0
+        go(emulator, tmp_path / "emulator.txt")
+        wait_for(tmp_path / "daemon.txt", "adaptive loop running")
+        time.sleep(4.0)  # up to 6 rad/s
+        phase["enable"] = False
+        wait_for(tmp_path / "daemon.txt", "STOPPING -> SAFE_STOP on stopped", 30.0)
+        assert emulator.wait(120) == 0
         phase["run"] = False
         sender.join(5)
         daemon.send_signal(signal.SIGTERM)

@@ -18,6 +18,7 @@ from .test_vcan import (
     VM_WATCHDOG,
     assert_watchdog_zeroed_the_torque,
     emulate,
+    go,
     process,
     sniffing,
     wait_for,
@@ -65,15 +66,16 @@ def wait_until_both_run(log: Path) -> None:
 
 
 def test_two_axes_track_then_sigterm_leaves_zero_torque_on_both(vcan0: str, tmp_path: Path) -> None:
+    args = emulate_both(vcan0, tmp_path / "truth.csv", "12")
     with (
         sniffing(vcan0, tmp_path / "candump.log"),
         process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon,
+        process(args, tmp_path / "emulator.txt", stage=True) as emulator,
     ):
         wait_for(tmp_path / "daemon.txt", "warmed up:")
-        args = emulate_both(vcan0, tmp_path / "truth.csv", "12")
-        with process(args, tmp_path / "emulator.txt") as emulator:
-            wait_until_both_run(tmp_path / "daemon.txt")
-            assert emulator.wait(120) == 0
+        go(emulator, tmp_path / "emulator.txt")
+        wait_until_both_run(tmp_path / "daemon.txt")
+        assert emulator.wait(120) == 0
         daemon.send_signal(signal.SIGTERM)
         assert daemon.wait(30) == 0
     log = (tmp_path / "daemon.txt").read_text()
@@ -100,14 +102,17 @@ def test_two_axes_track_then_sigterm_leaves_zero_torque_on_both(vcan0: str, tmp_
 
 
 def test_sigkill_of_the_daemon_trips_both_drive_watchdogs(vcan0: str, tmp_path: Path) -> None:
-    with process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon:
+    args = emulate_both(vcan0, tmp_path / "truth.csv", "10", watchdog=[])
+    with (
+        process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon,
+        process(args, tmp_path / "emulator.txt", stage=True) as emulator,
+    ):
         wait_for(tmp_path / "daemon.txt", "warmed up:")
-        args = emulate_both(vcan0, tmp_path / "truth.csv", "10", watchdog=[])
-        with process(args, tmp_path / "emulator.txt") as emulator:
-            wait_until_both_run(tmp_path / "daemon.txt")
-            time.sleep(4.0)  # the reference is at 6 rad/s: real torque flows on both
-            daemon.send_signal(signal.SIGKILL)
-            assert emulator.wait(120) == 0
+        go(emulator, tmp_path / "emulator.txt")
+        wait_until_both_run(tmp_path / "daemon.txt")
+        time.sleep(4.0)  # the reference is at 6 rad/s: real torque flows on both
+        daemon.send_signal(signal.SIGKILL)
+        assert emulator.wait(120) == 0
     text = (tmp_path / "emulator.txt").read_text()
     for name in AXES:
         assert f"emulation of two-axes/{name} ended after" in text
@@ -148,17 +153,18 @@ def test_the_two_axes_of_an_odrive_run_to_sigterm_and_are_left_idle(
     with (
         sniffing(vcan0, tmp_path / "candump.log"),
         process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon,
+        process(emulator_args, tmp_path / "emulator.txt", stage=True) as emulator,
     ):
         wait_for(tmp_path / "daemon.txt", "warmed up:")
-        with process(emulator_args, tmp_path / "emulator.txt") as emulator:
-            for name in ("axis0", "axis1"):
-                wait_for(tmp_path / "daemon.txt", f"axis {name}: drive enabled: adaptive loop")
-            time.sleep(8.0)
-            daemon.send_signal(signal.SIGTERM)
-            assert daemon.wait(30) == 0
-            time.sleep(0.5)
-            emulator.send_signal(signal.SIGTERM)
-            emulator.wait(30)
+        go(emulator, tmp_path / "emulator.txt")
+        for name in ("axis0", "axis1"):
+            wait_for(tmp_path / "daemon.txt", f"axis {name}: drive enabled: adaptive loop")
+        time.sleep(8.0)
+        daemon.send_signal(signal.SIGTERM)
+        assert daemon.wait(30) == 0
+        time.sleep(0.5)
+        emulator.send_signal(signal.SIGTERM)
+        emulator.wait(30)
     log = (tmp_path / "daemon.txt").read_text()
     lines = [ln for ln in log.splitlines() if "supervisor:" in ln or "drive odrive" in ln]
     assert not [ln for ln in lines if "-> SAFE_STOP" in ln or "-> FAULT" in ln], "\n".join(lines)

@@ -15,7 +15,7 @@ import yaml
 from drivectl.transport import read_can_log
 
 from .conftest import ROOT, drivectl
-from .test_vcan import process, sniffing, wait_for
+from .test_vcan import go, process, sniffing, wait_for
 
 SCENARIO = "config/scenarios/lesson-delay1.yaml"
 
@@ -51,6 +51,11 @@ def emulate(config: Path, truth: Path, duration: str, scenario: str = SCENARIO) 
     )
 
 
+def daemon_of(config: Path, tmp_path: Path) -> tuple[list[str], Path]:
+    """The daemon (staged: its imports overlap the drive's boot, which it must wait for)."""
+    return drivectl("run", "--config", str(config)), tmp_path / "daemon.txt"
+
+
 def test_bring_up_tracking_and_sigterm_leaves_the_drive_switched_on(
     vcan0: str, tmp_path: Path
 ) -> None:
@@ -59,13 +64,14 @@ def test_bring_up_tracking_and_sigterm_leaves_the_drive_switched_on(
     with (
         sniffing(vcan0, tmp_path / "candump.log"),
         process(emulate(config, truth, "60"), tmp_path / "emulator.txt") as emulator,
+        process(*daemon_of(config, tmp_path), stage=True) as daemon,
     ):
         wait_for(tmp_path / "emulator.txt", "emulating lesson-delay1")  # the drive is up
-        with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
-            wait_for(tmp_path / "daemon.txt", "drive enabled: adaptive loop running")
-            time.sleep(8.0)
-            daemon.send_signal(signal.SIGTERM)
-            assert daemon.wait(30) == 0
+        go(daemon, tmp_path / "daemon.txt")
+        wait_for(tmp_path / "daemon.txt", "drive enabled: adaptive loop running")
+        time.sleep(8.0)
+        daemon.send_signal(signal.SIGTERM)
+        assert daemon.wait(30) == 0
         time.sleep(0.5)
         emulator.send_signal(signal.SIGTERM)
         emulator.wait(30)
@@ -100,13 +106,14 @@ def test_sigkill_of_the_daemon_faults_the_drive_by_its_consumer_heartbeat(
         process(
             emulate(config, tmp_path / "truth.csv", "60"), tmp_path / "emulator.txt"
         ) as emulator,
+        process(*daemon_of(config, tmp_path), stage=True) as daemon,
     ):
         wait_for(tmp_path / "emulator.txt", "emulating lesson-delay1")
-        with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
-            wait_for(tmp_path / "daemon.txt", "drive enabled: adaptive loop running")
-            time.sleep(3.0)  # real torque flows
-            daemon.send_signal(signal.SIGKILL)
-            wait_for(tmp_path / "emulator.txt", "consumer heartbeat of the master lost")
+        go(daemon, tmp_path / "daemon.txt")
+        wait_for(tmp_path / "daemon.txt", "drive enabled: adaptive loop running")
+        time.sleep(3.0)  # real torque flows
+        daemon.send_signal(signal.SIGKILL)
+        wait_for(tmp_path / "emulator.txt", "consumer heartbeat of the master lost")
         time.sleep(0.5)
         emulator.send_signal(signal.SIGTERM)
         emulator.wait(30)
@@ -129,13 +136,14 @@ def test_an_injected_emcy_stops_the_loop_before_the_next_sync(vcan0: str, tmp_pa
             emulate(config, tmp_path / "truth.csv", "60", str(scenario)),
             tmp_path / "emulator.txt",
         ) as emulator,
+        process(*daemon_of(config, tmp_path), stage=True) as daemon,
     ):
         wait_for(tmp_path / "emulator.txt", "emulating lesson-delay1")
-        with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
-            wait_for(tmp_path / "daemon.txt", "-> SAFE_STOP on drive_fault")
-            time.sleep(0.5)
-            daemon.send_signal(signal.SIGTERM)
-            assert daemon.wait(30) == 0
+        go(daemon, tmp_path / "daemon.txt")
+        wait_for(tmp_path / "daemon.txt", "-> SAFE_STOP on drive_fault")
+        time.sleep(0.5)
+        daemon.send_signal(signal.SIGTERM)
+        assert daemon.wait(30) == 0
         emulator.send_signal(signal.SIGTERM)
         emulator.wait(30)
     log = (tmp_path / "daemon.txt").read_text()

@@ -19,6 +19,7 @@ from .conftest import ROOT, drivectl
 from .test_vcan import (
     VM_WATCHDOG,
     assert_watchdog_zeroed_the_torque,
+    go,
     process,
     sniffing,
     wait_for,
@@ -98,16 +99,17 @@ def test_an_odrive_tracks_and_sigterm_leaves_it_idle_with_zero_torque(
     with (
         sniffing(vcan0, tmp_path / "candump.log"),
         process(run, tmp_path / "daemon.txt") as daemon,
+        process(emulator_args, tmp_path / "emulator.txt", stage=True) as emulator,
     ):
-        wait_for(tmp_path / "daemon.txt", "started:")
-        with process(emulator_args, tmp_path / "emulator.txt") as emulator:
-            wait_for(tmp_path / "daemon.txt", "adaptive loop running")
-            time.sleep(duration)
-            daemon.send_signal(signal.SIGTERM)
-            assert daemon.wait(30) == 0
-            time.sleep(0.5)
-            emulator.send_signal(signal.SIGTERM)
-            emulator.wait(30)
+        wait_for(tmp_path / "daemon.txt", "warmed up:")
+        go(emulator, tmp_path / "emulator.txt")
+        wait_for(tmp_path / "daemon.txt", "adaptive loop running")
+        time.sleep(duration)
+        daemon.send_signal(signal.SIGTERM)
+        assert daemon.wait(30) == 0
+        time.sleep(0.5)
+        emulator.send_signal(signal.SIGTERM)
+        emulator.wait(30)
     frames = list(read_can_log(tmp_path / "candump.log"))
     log = (tmp_path / "daemon.txt").read_text()
     assert "drive odrive node 3: CLOSED_LOOP_CONTROL" in log
@@ -164,15 +166,18 @@ def test_sigkill_of_the_daemon_lets_the_odrive_watchdog_disarm_it(
 ) -> None:
     config = odrive_config(tmp_path, vcan0)
     truth = tmp_path / "truth.csv"
-    with process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon:
-        wait_for(tmp_path / "daemon.txt", "started:")
-        with process(
-            emulate(config, truth, "10", watchdog=[]), tmp_path / "emulator.txt"
-        ) as emulator:
-            wait_for(tmp_path / "daemon.txt", "adaptive loop running")
-            time.sleep(4.0)  # at 6 rad/s: torque flows
-            daemon.send_signal(signal.SIGKILL)
-            assert emulator.wait(120) == 0
+    with (
+        process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon,
+        process(
+            emulate(config, truth, "10", watchdog=[]), tmp_path / "emulator.txt", stage=True
+        ) as emulator,
+    ):
+        wait_for(tmp_path / "daemon.txt", "warmed up:")
+        go(emulator, tmp_path / "emulator.txt")
+        wait_for(tmp_path / "daemon.txt", "adaptive loop running")
+        time.sleep(4.0)  # at 6 rad/s: torque flows
+        daemon.send_signal(signal.SIGKILL)
+        assert emulator.wait(120) == 0
     assert_watchdog_zeroed_the_torque(truth, tmp_path / "emulator.txt")
 
 
@@ -183,14 +188,15 @@ def test_an_axis_error_mid_run_stops_within_a_sample_with_its_name(
     scenario = tmp_path / "scenario.yaml"
     faults = "faults:\n  - {kind: drive_fault, start: 6.0, duration: 0.0}\n"
     scenario.write_text((ROOT / SCENARIO).read_text() + faults)
+    args = emulate(config, tmp_path / "truth.csv", "9", str(scenario))
     with (
         sniffing(vcan0, tmp_path / "candump.log"),
         process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon,
+        process(args, tmp_path / "emulator.txt", stage=True) as emulator,
     ):
-        wait_for(tmp_path / "daemon.txt", "started:")
-        args = emulate(config, tmp_path / "truth.csv", "9", str(scenario))
-        with process(args, tmp_path / "emulator.txt") as emulator:
-            assert emulator.wait(120) == 0
+        wait_for(tmp_path / "daemon.txt", "warmed up:")
+        go(emulator, tmp_path / "emulator.txt")
+        assert emulator.wait(120) == 0
         daemon.send_signal(signal.SIGTERM)
         assert daemon.wait(30) == 0
     log = (tmp_path / "daemon.txt").read_text()
