@@ -45,8 +45,13 @@ system-deps:
 # extensions (the VM suites run once, on the compiled build, in `test`).
 PURE_TREE := .cache/pure-tree
 
+# The host tests on two workers (pytest-xdist), then the serial ones alone (tests/e2e:
+# real-time processes on vcan0, or the test VM, which takes both cores).
+WORKERS ?= 2
+
 test: lint system-deps
-	$(BIN)/pytest
+	$(BIN)/pytest -n $(WORKERS) -m "not serial"
+	$(BIN)/pytest -m serial
 	$(MAKE) --no-print-directory test-pure
 
 test-pure: $(VENV)/.installed-test
@@ -55,7 +60,7 @@ test-pure: $(VENV)/.installed-test
 	cd $(PURE_TREE) && PYTHONPATH=. $(abspath $(BIN))/python -c \
 		"import drivectl; k = drivectl.build_kind(); print(k); assert k == 'pure Python', k"
 	cd $(PURE_TREE) && PYTHONPATH=. $(abspath $(BIN))/python -m pytest -q -p no:cacheprovider \
-		--ignore=tests/e2e -m "not figures" tests
+		-n $(WORKERS) --ignore=tests/e2e -m "not figures" tests
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python tools/bench_core.py

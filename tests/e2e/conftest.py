@@ -47,6 +47,15 @@ def vcan_ready(channel: str = "vcan0") -> str | None:
     return None
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Every test here is ``serial``: real-time processes on vcan0, or a VM that takes
+    both cores; `make test` runs them alone, after the other tests' parallel run."""
+    here = Path(__file__).parent
+    for item in items:
+        if here in item.path.parents:
+            item.add_marker(pytest.mark.serial)
+
+
 @pytest.fixture(scope="session")
 def vcan0() -> str:
     reason = vcan_ready()
