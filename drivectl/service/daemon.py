@@ -3,7 +3,7 @@
 One process, one socket, one thread on the per-sample path, for every axis of the bus.
 Event-driven per frame: receive -> the axis its id routes to (``Axes``) ->
 ``Controller.on_frame`` -> send, then, in the slack before the next frame, telemetry, the
-CAN log and the periodic status lines.  A frame waits at most for the frames queued ahead
+CAN log and the periodic status lines and metrics (``reporting.Reports``).  A frame waits at most for the frames queued ahead
 of it (``tools/bench_axes.py`` measures that bound).  After start-up the garbage collector
 is frozen and disabled; young generations are collected only right after a send, once a
 second.  On stop (SIGTERM, SIGINT or the stop event) it sends every axis's zero torque with
@@ -21,12 +21,9 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
-from drivectl import build_kind
 from drivectl.build import checked_load, frame_times, make_links
-from drivectl.bus_budget import describe
-from drivectl.config import DriveConfig, MachineConfig, bounds_note
+from drivectl.config import DriveConfig, MachineConfig
 from drivectl.protocols.base import Frame, Note
 from drivectl.service.axes import Axes, Axis
 from drivectl.service.bring_up import BringUp
@@ -34,9 +31,9 @@ from drivectl.service.controller import Controller, Experiment, Handled
 from drivectl.service.latency import LatencyWindow
 from drivectl.service.realtime import apply_realtime
 from drivectl.service.reference_source import make_reference
+from drivectl.service.reporting import Reports
 from drivectl.service.sdnotify import Notifier, WatchdogPolicy
 from drivectl.service.telemetry import Telemetry
-from drivectl.service.warm_up import warm_up
 from drivectl.transport import BusState, CanLog, RxFrame, Transport
 
 log = logging.getLogger("drivectl.run")
@@ -121,9 +118,9 @@ class Daemon:
         self._cost = frame_times(machine)  # a frame's bus time by its length
         self._start = 0.0  # monotonic time the loop started (the controllers' time 0)
         self._max_drain = MAX_DRAIN * len(self.runs)
-        self._busy_at_status = 0.0  # stats.busy_s at the last status line, and metrics
-        self._busy_at_metrics = 0.0
-        self._metrics_failed = False
+        self.reports = Reports(
+            self.runs, self.transport, self.stats, self.expected_load, self.notifier
+        )
 
     @property
     def running(self) -> bool:
@@ -143,7 +140,7 @@ class Daemon:
         transport = self.transport
         stats = self.stats
         monotonic = time.monotonic
-        self._log_start()
+        self.reports.start()
         self._drop_stale()
         gc.collect()
         gc.freeze()
@@ -211,17 +208,17 @@ class Daemon:
                     last_gc = now
                 if now >= next_status:
                     next_status = now + bus.log_interval_s
-                    self._status_lines(now - last_status)
+                    self.reports.status(now - last_status)
                     last_status = now
                 if now >= next_metrics and metrics is not None:
                     next_metrics = now + metrics.interval_s
-                    self._write_metrics(metrics.textfile, now - last_metrics)
+                    self.reports.metrics(metrics.textfile, now - last_metrics)
                     last_metrics = now
         finally:
             notifier.stopping()
             self._shutdown(can_log, start)
             if metrics is not None:  # the last figures stay for the scrapes after the stop
-                self._write_metrics(metrics.textfile, max(monotonic() - last_metrics, 1e-3))
+                self.reports.metrics(metrics.textfile, max(monotonic() - last_metrics, 1e-3))
             for r in runs:
                 if r.telemetry is not None:
                     r.telemetry.close()
@@ -236,36 +233,6 @@ class Daemon:
             gc.enable()
             gc.unfreeze()
         return 0
-
-    def _log_start(self) -> None:
-        transport = self.transport
-        for r in self.runs:
-            p = r.controller.protocol
-            log.info(
-                "started: %sbus %s, %s protocol node %d, receives %s, sends %s, Ts %.4g s, "
-                "estimator %s, input_delay_samples %d, %s",
-                r.prefix,
-                transport.name,
-                p.name,
-                p.node_id,
-                _ids(p.receive_ids),
-                _ids(p.send_ids),
-                r.ts,
-                r.drive.estimator.kind,
-                r.drive.control.input_delay_samples,
-                build_kind(),
-            )
-            note = bounds_note(r.drive)
-            if note is not None:
-                log.info("%s%s", r.prefix, note)
-        log.info("expected bus load: %s", describe(self.expected_load))
-        t_warm = time.perf_counter()
-        taken = sum(warm_up(r.drive) for r in self.runs)
-        log.info(
-            "warmed up: %d samples of the per-sample path in memory in %.0f ms",
-            taken,
-            (time.perf_counter() - t_warm) * 1e3,
-        )
 
     def _handle(self, frame: RxFrame, start: float, can_log: CanLog | None) -> None:
         """One received frame: its axis's controller, its frames out at once, then the slack."""
@@ -393,88 +360,6 @@ class Daemon:
             if can_log is not None:
                 can_log.write(can_id, data, time.time(), False)
 
-    def _status_lines(self, interval_s: float) -> None:
-        """Each axis's status line, the bus's, and systemd's STATUS= for all of them."""
-        rates = []
-        for r in self.runs:
-            n, p50, p99, peak = r.latency.summary()
-            _, q50, q99, q_peak = r.queued.summary()
-            rates.append(n / interval_s)
-            self.stats.latency_reports.append((n, p50, p99, peak))
-            est = r.controller.loop.estimator
-            rejected = sum(r.controller.protocol.rejected().values()) + sum(
-                r.controller.host.rejected().values()
-            )
-            readings = r.controller.readings
-            drive = "".join(f", {k} {v:.4g}" for k, v in readings.items())
-            log.info(
-                "status: %s%s, %s, %d samples (%.1f/s), latency p50 %.0f us p99 %.0f us "
-                "max %.0f us (from the bus's timestamp: p50 %.0f us p99 %.0f us max %.0f us), "
-                "a %.5f b %.5f d %.5f, rejected frames %d%s",
-                r.prefix,
-                "running" if r.controller.running else "waiting",
-                r.controller.safety.state.name,
-                r.samples,
-                n / interval_s,
-                p50,
-                p99,
-                peak,
-                q50,
-                q99,
-                q_peak,
-                est.a,
-                est.b,
-                est.d,
-                rejected,
-                drive,
-            )
-        stats = self.stats
-        measured = (stats.busy_s - self._busy_at_status) / interval_s
-        self._busy_at_status = stats.busy_s
-        transport = self.transport
-        log.info(
-            "status: bus %s %s, load %.1f %% (expected %.1f %%), send failures %d",
-            transport.name,
-            transport.state,
-            measured * 100.0,
-            self.expected_load.share * 100.0,
-            transport.send_failures,
-        )
-        self.notifier.status(self._summary(rates))
-
-    def _write_metrics(self, textfile: Path, interval_s: float) -> None:
-        """The counters and gauges to the textfile (``metrics:``); a failure is one line,
-        said once (metrics are no part of the loop's safety)."""
-        from drivectl.service.metrics import figures, write_textfile
-
-        stats = self.stats
-        load = (stats.busy_s - self._busy_at_metrics) / interval_s
-        self._busy_at_metrics = stats.busy_s
-        snapshot = figures(self.runs, self.transport, stats, load, self.expected_load.share)
-        try:
-            write_textfile(textfile, snapshot)
-        except OSError as exc:
-            if not self._metrics_failed:
-                self._metrics_failed = True
-                log.warning("metrics: cannot write %s: %s (the loop goes on)", textfile, exc)
-            return
-        if self._metrics_failed:
-            self._metrics_failed = False
-            log.info("metrics: %s written again", textfile)
-
-    def _summary(self, rates: list[float]) -> str:
-        """systemd's STATUS=: one axis as before; several, each axis's state and rate."""
-        bus = f"bus {self.transport.state}"
-        if len(self.runs) == 1:
-            state = "running" if self.runs[0].controller.running else "waiting for the drive"
-            return f"{state}, {rates[0]:.1f} samples/s, {bus}"
-        running = sum(r.controller.running for r in self.runs)
-        each = ", ".join(
-            f"{r.axis.name} {r.controller.safety.state.name} {rate:.0f}/s"
-            for r, rate in zip(self.runs, rates, strict=True)
-        )
-        return f"{running}/{len(self.runs)} axes running: {each}; {bus}"
-
     def _shutdown(self, can_log: CanLog | None, start: float) -> None:
         """Zero torque and the drive disabled (each protocol's frames), twice a sample apart."""
         ts = max(r.ts for r in self.runs)
@@ -503,10 +388,6 @@ def _log_notes(notes: list[Note], prefix: str = "") -> None:
     """One line per note, at its severity (``prefix``: the axis's, with several)."""
     for note in notes:
         log.log(note.severity, "%s%s", prefix, note.text)
-
-
-def _ids(ids: tuple[int, ...]) -> str:
-    return ", ".join(f"0x{i:03X}" for i in ids)
 
 
 def _test_stall_after() -> float | None:

@@ -111,7 +111,7 @@ def test_two_axes_are_served_from_one_socket_track_and_both_stop(
         assert any(line.startswith(f"status: axis {name}: running, ADAPTIVE") for line in lines)
     assert any(line.startswith("status: bus ") and "(expected 5.9 %)" in line for line in lines)
     assert any(line.startswith("expected bus load: 5.9 % of the bus") for line in lines)
-    summary = daemon._summary([50.0, 49.0])
+    summary = daemon.reports.summary([50.0, 49.0])
     assert summary.startswith("0/2 axes running: x SAFE_STOP 50/s, y SAFE_STOP 49/s; bus ")
 
 
