@@ -154,7 +154,15 @@ def test_an_injected_emcy_stops_the_loop_before_the_next_sync(vcan0: str, tmp_pa
     frames = read_can_log(tmp_path / "candump.log")
     at = next(k for k, f in enumerate(frames) if f.can_id == 0x081 and f.data[:2] == b"\x10\x23")
     after = frames[at:]
-    next_sync = next(k for k, f in enumerate(after) if f.can_id == 0x080)
-    assert any(
-        f.can_id == 0x201 and bytes(f.data) == bytes.fromhex("07000000") for f in after[:next_sync]
+    stop = next(
+        k for k, f in enumerate(after) if f.can_id == 0x201 and bytes(f.data) == b"\x07\0\0\0"
     )
+    syncs = sum(f.can_id == 0x080 for f in after[:stop])
+    reaction = after[stop].timestamp_s - after[0].timestamp_s
+    print(f"EMCY: torque off {reaction * 1e3:.1f} ms after it, {syncs} SYNC(s) between")
+    # The daemon answers the EMCY itself, not at a SYNC: on the virtual bus the stop comes
+    # before the next SYNC (tests/service/test_daemon_cia402.py).  Here the VM's stalls can
+    # put the EMCY's arrival in the instant the daemon sends a SYNC that was due (it came
+    # after the SYNC once in CI): the drive then runs one more cycle on the old torque, not
+    # two, and the stop is within a period of the EMCY and the VM's scheduling slack.
+    assert syncs <= 1 and reaction <= 0.02 + 0.10
