@@ -3,11 +3,12 @@
 One process, one socket, one thread on the per-sample path, for every axis of the bus.
 Event-driven per frame: receive -> the axis its id routes to (``Axes``) ->
 ``Controller.on_frame`` -> send, then, in the slack before the next frame, telemetry, the
-CAN log and the periodic status lines and metrics (``reporting.Reports``).  A frame waits at most for the frames queued ahead
-of it (``tools/bench_axes.py`` measures that bound).  After start-up the garbage collector
-is frozen and disabled; young generations are collected only right after a send, once a
-second.  On stop (SIGTERM, SIGINT or the stop event) it sends every axis's zero torque with
-the drive disabled twice, a sample apart, flushes and returns 0.
+CAN log, the periodic status lines and metrics (``reporting.Reports``).  A frame waits at
+most for the frames queued ahead of it (``tools/bench_axes.py`` measures that bound).
+After start-up the garbage collector is frozen and disabled; young generations are
+collected only right after a send, once a second.  On stop (SIGTERM, SIGINT or the stop
+event) it sends every axis's zero torque with the drive disabled twice, a sample apart,
+flushes and returns 0.
 """
 
 from __future__ import annotations
