@@ -35,6 +35,7 @@ from drivectl.service.reference_source import make_reference
 from drivectl.service.reporting import Reports
 from drivectl.service.sdnotify import Notifier, WatchdogPolicy
 from drivectl.service.telemetry import Telemetry
+from drivectl.service.warm_up import warm_up
 from drivectl.transport import BusState, CanLog, RxFrame, Transport
 
 log = logging.getLogger("drivectl.run")
@@ -142,6 +143,7 @@ class Daemon:
         stats = self.stats
         monotonic = time.monotonic
         self.reports.start()
+        self._warm_up()
         self._drop_stale()
         gc.collect()
         gc.freeze()
@@ -335,6 +337,16 @@ class Daemon:
             if not bring_up.protocols:
                 return  # none has a setup: no socket opened, nothing dropped
             bring_up.run_all()
+
+    def _warm_up(self) -> None:
+        """Each axis's per-sample path, run in memory before the first frame (warm_up)."""
+        t_warm = time.perf_counter()
+        taken = sum(warm_up(r.drive) for r in self.runs)
+        log.info(
+            "warmed up: %d samples of the per-sample path in memory in %.0f ms",
+            taken,
+            (time.perf_counter() - t_warm) * 1e3,
+        )
 
     def _drop_stale(self) -> None:
         """What the loop's socket received before the loop starts (a drive streaming its

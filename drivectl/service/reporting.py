@@ -8,7 +8,6 @@ at the last metrics write) and whether the last write failed; the daemon owns th
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -17,7 +16,6 @@ from drivectl import build_kind
 from drivectl.bus_budget import Load, describe
 from drivectl.config import bounds_note
 from drivectl.service.sdnotify import Notifier
-from drivectl.service.warm_up import warm_up
 from drivectl.transport import Transport
 
 if TYPE_CHECKING:
@@ -45,8 +43,7 @@ class Reports:
         self._metrics_failed = False
 
     def start(self) -> None:
-        """Each axis's start line and bounds note, the expected bus load, then the warm-up
-        (its duration said)."""
+        """Each axis's start line and bounds note, and the expected bus load."""
         transport = self.transport
         for r in self.runs:
             p = r.controller.protocol
@@ -68,13 +65,6 @@ class Reports:
             if note is not None:
                 log.info("%s%s", r.prefix, note)
         log.info("expected bus load: %s", describe(self.expected_load))
-        t_warm = time.perf_counter()
-        taken = sum(warm_up(r.drive) for r in self.runs)
-        log.info(
-            "warmed up: %d samples of the per-sample path in memory in %.0f ms",
-            taken,
-            (time.perf_counter() - t_warm) * 1e3,
-        )
 
     def status(self, interval_s: float) -> None:
         """Each axis's status line, the bus's, and systemd's STATUS= for all of them."""
