@@ -239,22 +239,44 @@ def test_tracks_like_the_sim_then_sigterm_puts_zero_torque_on_the_bus(
     assert commands([(f.can_id, f.data) for f in frames])[-2:] == [(0.0, False), (0.0, False)]
 
 
+def sigkill_mid_run(
+    daemon_args: list[str],
+    emulator_args: list[str],
+    tmp_path: Path,
+    running: tuple[str, ...] = ("adaptive loop running",),
+) -> None:
+    """The daemon, then the (staged) emulator once it warmed up; SIGKILL 4 s after every
+    line of ``running`` appeared (the reference at 6 rad/s: real torque flows), and the
+    emulator's run to its end (its watchdog's doing)."""
+    with (
+        process(daemon_args, tmp_path / "daemon.txt") as daemon,
+        process(emulator_args, tmp_path / "emulator.txt", stage=True) as emulator,
+    ):
+        wait_for(tmp_path / "daemon.txt", "warmed up:")
+        go(emulator, tmp_path / "emulator.txt")
+        for line in running:
+            wait_for(tmp_path / "daemon.txt", line)
+        time.sleep(4.0)
+        daemon.send_signal(signal.SIGKILL)
+        assert emulator.wait(120) == 0
+
+
+def sigterm_both(daemon: subprocess.Popen[str], emulator: subprocess.Popen[str]) -> None:
+    """SIGTERM to the daemon (it must exit 0), then, once its stop frames are out, to the
+    emulator (which runs until then)."""
+    daemon.send_signal(signal.SIGTERM)
+    assert daemon.wait(30) == 0
+    time.sleep(0.5)
+    emulator.send_signal(signal.SIGTERM)
+    emulator.wait(30)
+
+
 def test_sigkill_of_the_daemon_lets_the_drive_watchdog_zero_the_torque(
     vcan0: str, tmp_path: Path
 ) -> None:
     truth = tmp_path / "truth.csv"
-    with (
-        process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon,
-        process(
-            emulate(vcan0, truth, "10", watchdog=[]), tmp_path / "emulator.txt", stage=True
-        ) as emulator,
-    ):
-        wait_for(tmp_path / "daemon.txt", "warmed up:")
-        go(emulator, tmp_path / "emulator.txt")
-        wait_for(tmp_path / "daemon.txt", "adaptive loop running")
-        time.sleep(4.0)  # the reference is at 6 rad/s: real torque flows
-        daemon.send_signal(signal.SIGKILL)
-        assert emulator.wait(120) == 0
+    daemon = drivectl("run", "--config", CONFIG)
+    sigkill_mid_run(daemon, emulate(vcan0, truth, "10", watchdog=[]), tmp_path)
     assert_watchdog_zeroed_the_torque(truth, tmp_path / "emulator.txt")
 
 

@@ -20,6 +20,8 @@ from .test_vcan import (
     emulate,
     go,
     process,
+    sigkill_mid_run,
+    sigterm_both,
     sniffing,
     wait_for,
 )
@@ -60,9 +62,12 @@ def plateau_speed(rows: list[dict[str, str]]) -> float:
     return statistics.median(plateau_speeds(rows))
 
 
+RUNNING = tuple(f"axis {name}: drive enabled: adaptive loop running" for name in AXES)
+
+
 def wait_until_both_run(log: Path) -> None:
-    for name in AXES:
-        wait_for(log, f"axis {name}: drive enabled: adaptive loop running")
+    for line in RUNNING:
+        wait_for(log, line)
 
 
 def test_two_axes_track_then_sigterm_leaves_zero_torque_on_both(vcan0: str, tmp_path: Path) -> None:
@@ -103,16 +108,7 @@ def test_two_axes_track_then_sigterm_leaves_zero_torque_on_both(vcan0: str, tmp_
 
 def test_sigkill_of_the_daemon_trips_both_drive_watchdogs(vcan0: str, tmp_path: Path) -> None:
     args = emulate_both(vcan0, tmp_path / "truth.csv", "10", watchdog=[])
-    with (
-        process(drivectl("run", "--config", CONFIG), tmp_path / "daemon.txt") as daemon,
-        process(args, tmp_path / "emulator.txt", stage=True) as emulator,
-    ):
-        wait_for(tmp_path / "daemon.txt", "warmed up:")
-        go(emulator, tmp_path / "emulator.txt")
-        wait_until_both_run(tmp_path / "daemon.txt")
-        time.sleep(4.0)  # the reference is at 6 rad/s: real torque flows on both
-        daemon.send_signal(signal.SIGKILL)
-        assert emulator.wait(120) == 0
+    sigkill_mid_run(drivectl("run", "--config", CONFIG), args, tmp_path, RUNNING)
     text = (tmp_path / "emulator.txt").read_text()
     for name in AXES:
         assert f"emulation of two-axes/{name} ended after" in text
@@ -160,11 +156,7 @@ def test_the_two_axes_of_an_odrive_run_to_sigterm_and_are_left_idle(
         for name in ("axis0", "axis1"):
             wait_for(tmp_path / "daemon.txt", f"axis {name}: drive enabled: adaptive loop")
         time.sleep(8.0)
-        daemon.send_signal(signal.SIGTERM)
-        assert daemon.wait(30) == 0
-        time.sleep(0.5)
-        emulator.send_signal(signal.SIGTERM)
-        emulator.wait(30)
+        sigterm_both(daemon, emulator)
     log = (tmp_path / "daemon.txt").read_text()
     lines = [ln for ln in log.splitlines() if "supervisor:" in ln or "drive odrive" in ln]
     assert not [ln for ln in lines if "-> SAFE_STOP" in ln or "-> FAULT" in ln], "\n".join(lines)

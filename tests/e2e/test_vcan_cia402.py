@@ -15,7 +15,7 @@ import yaml
 from drivectl.transport import read_can_log
 
 from .conftest import ROOT, drivectl
-from .test_vcan import go, process, sniffing, wait_for
+from .test_vcan import go, process, sigterm_both, sniffing, wait_for
 
 SCENARIO = "config/scenarios/lesson-delay1.yaml"
 
@@ -70,11 +70,7 @@ def test_bring_up_tracking_and_sigterm_leaves_the_drive_switched_on(
         go(daemon, tmp_path / "daemon.txt")
         wait_for(tmp_path / "daemon.txt", "drive enabled: adaptive loop running")
         time.sleep(8.0)
-        daemon.send_signal(signal.SIGTERM)
-        assert daemon.wait(30) == 0
-        time.sleep(0.5)
-        emulator.send_signal(signal.SIGTERM)
-        emulator.wait(30)
+        sigterm_both(daemon, emulator)
     log = (tmp_path / "daemon.txt").read_text()
     assert "cia402 node 1: configured in 27 steps over SDO and NMT" in log
     assert "drive cia402 node 1: statusword OPERATION ENABLED" in log

@@ -21,6 +21,8 @@ from .test_vcan import (
     assert_watchdog_zeroed_the_torque,
     go,
     process,
+    sigkill_mid_run,
+    sigterm_both,
     sniffing,
     wait_for,
 )
@@ -105,11 +107,7 @@ def test_an_odrive_tracks_and_sigterm_leaves_it_idle_with_zero_torque(
         go(emulator, tmp_path / "emulator.txt")
         wait_for(tmp_path / "daemon.txt", "adaptive loop running")
         time.sleep(duration)
-        daemon.send_signal(signal.SIGTERM)
-        assert daemon.wait(30) == 0
-        time.sleep(0.5)
-        emulator.send_signal(signal.SIGTERM)
-        emulator.wait(30)
+        sigterm_both(daemon, emulator)
     frames = list(read_can_log(tmp_path / "candump.log"))
     log = (tmp_path / "daemon.txt").read_text()
     assert "drive odrive node 3: CLOSED_LOOP_CONTROL" in log
@@ -166,18 +164,8 @@ def test_sigkill_of_the_daemon_lets_the_odrive_watchdog_disarm_it(
 ) -> None:
     config = odrive_config(tmp_path, vcan0)
     truth = tmp_path / "truth.csv"
-    with (
-        process(drivectl("run", "--config", str(config)), tmp_path / "daemon.txt") as daemon,
-        process(
-            emulate(config, truth, "10", watchdog=[]), tmp_path / "emulator.txt", stage=True
-        ) as emulator,
-    ):
-        wait_for(tmp_path / "daemon.txt", "warmed up:")
-        go(emulator, tmp_path / "emulator.txt")
-        wait_for(tmp_path / "daemon.txt", "adaptive loop running")
-        time.sleep(4.0)  # at 6 rad/s: torque flows
-        daemon.send_signal(signal.SIGKILL)
-        assert emulator.wait(120) == 0
+    daemon = drivectl("run", "--config", str(config))
+    sigkill_mid_run(daemon, emulate(config, truth, "10", watchdog=[]), tmp_path)
     assert_watchdog_zeroed_the_torque(truth, tmp_path / "emulator.txt")
 
 
