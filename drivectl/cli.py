@@ -294,7 +294,7 @@ def cmd_reset(args: argparse.Namespace) -> int:
     ]
     period_s = max(d.sample_time_s for d in axes)
     with Transport.open(machine.bus.can, []) as bus:
-        # a new sender: the daemon may reject the first frame as a counter jump, then resyncs
+        # a new sender starts its counter at 0: the daemon may refuse the first as a repeat
         for _ in range(3):
             for profile in profiles:
                 data = profile.encode_setpoint(Setpoint(args.velocity, args.enable, True))

@@ -28,7 +28,6 @@ class Reason(StrEnum):
     WRONG_DLC = "wrong_dlc"
     BAD_CRC = "bad_crc"
     COUNTER_REPEAT = "counter_repeat"
-    COUNTER_JUMP = "counter_jump"
     NON_FINITE = "non_finite"
     OUT_OF_RANGE = "out_of_range"
 
@@ -86,10 +85,16 @@ class E2ESender:
 class E2EReceiver(Generic[T]):
     """Checks incoming frames; rejects and counts, never raises.
 
-    Counter rule: a repeat (delta 0) is rejected; a delta above
-    ``max_counter_delta`` is rejected as a jump and the stream resynchronizes
-    on it; a delta of 2 .. max_counter_delta is accepted and counts the
-    frames lost in between (the default 3 accepts two lost frames).
+    Counter rule: a repeat (delta 0) is rejected; a delta of 2 ..
+    ``max_counter_delta`` is accepted and counts the frames lost in between
+    (the default 3 accepts two lost frames).  A delta above it is a jump: the
+    frame passed every other check, so it is accepted, the stream
+    resynchronizes on its counter and ``jumps`` counts it; how many frames
+    were lost is not known (the counter wraps every 16), ``lost`` grows by
+    at least ``delta - 1``.  A jump is lost frames, not an invalid one (as
+    AUTOSAR E2E profile 1 tells WRONGSEQUENCE from a wrong CRC): the
+    receiver's feedback timeout is what watches a stream that goes quiet,
+    and ``rejected`` counts only frames that are wrong.
     ``read`` turns the checked frame (an integer) into values: by default the
     layout's list of every signal; a wire profile passes a typed reader.
     """
@@ -100,6 +105,7 @@ class E2EReceiver(Generic[T]):
         "_length",
         "_read",
         "can_id",
+        "jumps",
         "last_counter",
         "last_reason",
         "layout",
@@ -131,6 +137,7 @@ class E2EReceiver(Generic[T]):
         self.total_rejected = 0  # the sum of ``rejected``, kept for the per-sample path
         self.last_reason = Reason.WRONG_ID  # why the last rejected frame was (valid once one was)
         self.lost = 0
+        self.jumps = 0  # counter steps above max_counter_delta (accepted, resynchronized)
 
     def resync(self) -> None:
         """Accept any counter on the next frame (after a deliberate pause)."""
@@ -165,9 +172,7 @@ class E2EReceiver(Generic[T]):
                 self._reject(Reason.COUNTER_REPEAT)
                 return None
             if delta > self.max_counter_delta:
-                self._reject(Reason.COUNTER_JUMP)
-                self.last_counter = counter
-                return None
+                self.jumps += 1
             self.lost += delta - 1
         self.last_counter = counter
         return values

@@ -95,7 +95,7 @@ def test_every_rejection_reason_is_counted() -> None:
     assert ctl.decode_feedback(0x181, bad_crc) is None
     assert ctl.decode_feedback(0x181, good[1]) is not None
     assert ctl.decode_feedback(0x181, good[1]) is None  # repeat
-    assert ctl.decode_feedback(0x181, good[5]) is None  # counter 1 -> 5: jump
+    assert ctl.decode_feedback(0x181, good[5]) is not None  # counter 1 -> 5: a jump, not invalid
     # NaN marker and out of range, sealed with valid CRC and counter by a raw sender
     layout = LAYOUTS["DriveFeedback"]
     i = layout.index("Velocity")
@@ -118,7 +118,6 @@ def test_every_rejection_reason_is_counted() -> None:
             Reason.WRONG_DLC,
             Reason.BAD_CRC,
             Reason.COUNTER_REPEAT,
-            Reason.COUNTER_JUMP,
             Reason.NON_FINITE,
             Reason.OUT_OF_RANGE,
         )
@@ -134,12 +133,17 @@ def test_one_lost_frame_is_accepted_and_counted() -> None:
     assert ctl.rejected_total() == 0
 
 
-def test_after_a_jump_the_stream_resynchronizes() -> None:
+def test_a_jump_is_lost_frames_not_an_invalid_frame() -> None:
     drive, ctl = pair()
     frames = [drive.encode_feedback(FB) for _ in range(10)]
     assert ctl.decode_feedback(0x181, frames[0]) is not None
-    assert ctl.decode_feedback(0x181, frames[6]) is None
-    assert ctl.decode_feedback(0x181, frames[7]) is not None
+    assert ctl.decode_feedback(0x181, frames[6]) is not None  # counter 0 -> 6: five lost
+    assert ctl.feedback_stream.jumps == 1
+    assert ctl.feedback_lost == 5  # at least: the counter cannot tell 5 from 21
+    assert ctl.rejected_total() == 0
+    assert ctl.decode_feedback(0x181, frames[7]) is not None  # resynchronized on 6
+    assert ctl.decode_feedback(0x181, frames[7]) is None  # and a repeat is still refused
+    assert ctl.rejected_total() == 1
 
 
 def test_counter_wraps_modulo_16() -> None:

@@ -226,6 +226,27 @@ def test_an_invalid_frame_flood_latches_fault_until_the_window_has_passed() -> N
     assert w.ctl.safety.state is State.INIT
 
 
+def test_bursts_of_lost_frames_are_no_invalid_frame_flood() -> None:
+    # a loaded host whose socket queue overflows: the frames that are read are on time, but
+    # four of every five never arrive, so each counter step (5) is beyond max_counter_delta
+    w = Wire()
+    w.feed(t=0.0)
+    fb = DriveFeedback(0.0, True, False, False, False, 0, 0)
+    for i in range(20):
+        for _ in range(4):
+            w.drive_side.encode_feedback(fb)  # lost in the overflowing queue
+        w.feed(t=0.02 * (i + 1))
+    assert w.protocol.codec.feedback_stream.jumps == 20
+    assert w.protocol.codec.feedback_lost == 80
+    assert w.ctl.protocol.rejected() == {}
+    assert w.ctl.safety.state is State.ADAPTIVE  # more than 5 in 1 s would have been FAULT
+    assert all(math.isnan(s.result.prediction_error) for s in w.samples[1:])  # no regression
+    # across a gap; frames that are wrong are still the flood
+    for i in range(6):
+        w.ctl.on_frame(0x181, b"\x00" * 8, 0.5 + 0.02 * i)
+    assert w.ctl.safety.state is State.FAULT
+
+
 def test_withdrawn_enable_ramps_to_a_stop() -> None:
     w = Wire(SETPOINT_DRIVE, setpoints=True)
     w.ctl.on_frame(0x301, w.host.encode_setpoint(Setpoint(5.0, True, False)), 0.0)
