@@ -1,6 +1,7 @@
 """The robustness suite: the adaptive loop on motors that are not the lesson's model.
 
-    .venv/bin/python tools/robustness.py [--sample-times 0.02,0.01,0.001] [SCENARIO ...]
+    .venv/bin/python tools/robustness.py [--sample-times 0.02,0.01,0.001] [--jobs 2]
+                                         [--ablate MEASURE] [--markdown] [SCENARIO ...]
 
 Every scenario of ``config/scenarios/real/`` (friction and stiction, a two-mass resonance,
 backlash, a torque lag, cogging, unmodelled dynamics, a dead time) runs through the
@@ -23,7 +24,16 @@ the adaptive loop, over the ideal plant's, over the fixed PI's; the share of the
 each supervisor state; the seconds with the error bad (a 1 s window's RMS more than 3
 times the ideal run's in the same window and over 0.15 rad/s) while ADAPTIVE all through;
 fallbacks where the loop was fine (into FALLBACK with the error of the second before not
-bad); the largest speed while the reference is zero.
+bad); the largest distance from the reference model while the reference is zero (a
+runaway: a loop that only lags a step down to zero is not one).
+
+``--ablate MEASURE`` runs the adaptive loop with one robustness measure taken out (the
+ideal and fixed-PI runs keep the config as it is): ``rest-gate`` (the estimator learns
+at rest too: ``estimator.rest_speed`` 0), ``tracking`` (no tracking and no-response
+monitors: ``safety.tracking_sigmas`` infinite), ``trust-excitation`` (trust and the
+fallback PI's model on small residuals alone: ``safety.excitation_level`` 0), ``falls``
+(no limit on repeated falls: ``safety.max_falls`` a million).  ``--markdown`` prints the
+table as the README has it.
 """
 
 from __future__ import annotations
@@ -32,6 +42,7 @@ import argparse
 import dataclasses
 import math
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -92,9 +103,28 @@ def fixed_pi(drive: DriveConfig, kp: float, ki: float) -> DriveConfig:
         fallback_ki=ki,
         fallback_learning=False,
         trust_time_s=1e9,
-        tracking_sigmas=1e9,  # (the supervisor's other monitors stay: feedback, speed)
+        tracking_sigmas=math.inf,  # (the supervisor's other monitors stay: feedback, speed)
     )
     return dataclasses.replace(drive, service=dataclasses.replace(drive.service, safety=safety))
+
+
+def ablated(drive: DriveConfig, measure: str | None) -> DriveConfig:
+    """The config with one robustness measure taken out (module doc), or as it is."""
+    if measure is None:
+        return drive
+    if measure == "rest-gate":
+        estimator = dataclasses.replace(drive.estimator, rest_speed_rad_s=0.0)
+        return dataclasses.replace(drive, estimator=estimator)
+    off = {
+        "tracking": {"tracking_sigmas": math.inf},
+        "trust-excitation": {"excitation_level": 0.0},
+        "falls": {"max_falls": 1_000_000},
+    }[measure]
+    safety = dataclasses.replace(drive.service.safety, **off)  # type: ignore[arg-type]
+    return dataclasses.replace(drive, service=dataclasses.replace(drive.service, safety=safety))
+
+
+ABLATIONS = ("rest-gate", "tracking", "trust-excitation", "falls")
 
 
 def rms_error(columns: dict[str, np.ndarray], settle_s: float) -> float:
@@ -188,11 +218,13 @@ class Row:
         )
 
 
-def case(path: Path, sample_time_s: float, gains: tuple[float, float]) -> Row:
+def case(
+    path: Path, sample_time_s: float, gains: tuple[float, float], measure: str | None = None
+) -> Row:
     scenario = at(load_scenario(path), sample_time_s)
     drive = config_at(sample_time_s)
     settle = scenario.settle_time_s
-    run = simulate(scenario, drive).columns
+    run = simulate(scenario, ablated(drive, measure)).columns
     base = simulate(ideal(scenario), drive).columns
     pi = simulate(scenario, fixed_pi(drive, *gains)).columns
     state = run["state"]
@@ -209,7 +241,8 @@ def case(path: Path, sample_time_s: float, gains: tuple[float, float]) -> Row:
         fine = window_rms(run, before) <= max(BAD_FACTOR * window_rms(base, before), BAD_FLOOR)
         needless += int(fine)
     at_zero = run["reference"] == 0.0
-    runaway = float(np.max(np.abs(run["velocity"][at_zero]))) if np.any(at_zero) else 0.0
+    off_model = np.abs(run["velocity"] - run["reference_model"])[at_zero]
+    runaway = float(np.max(off_model)) if off_model.size else 0.0
     return Row(
         scenario=scenario.name,
         ts_ms=sample_time_s * 1e3,
@@ -224,28 +257,65 @@ def case(path: Path, sample_time_s: float, gains: tuple[float, float]) -> Row:
     )
 
 
+def markdown(rows: list[Row]) -> str:
+    """The table as the README has it."""
+    head = (
+        "| motor | Ts | RMS rad/s | x ideal | x fixed PI | ADAPTIVE / FALLBACK / stopped "
+        "| flips | bad s in ADAPTIVE | needless fallbacks | off the model at r = 0 |\n"
+        "|---|---|---|---|---|---|---|---|---|---|"
+    )
+    lines = [head]
+    for r in rows:
+        sh = r.shares
+        stopped = sh["STOPPING"] + sh["SAFE_STOP"] + sh["FAULT"]
+        lines.append(
+            f"| {r.scenario} | {r.ts_ms:g} ms | {r.rms:.4f} | {r.vs_ideal:.2f} | {r.vs_pi:.2f} "
+            f"| {sh['ADAPTIVE']:.0%} / {sh['FALLBACK']:.0%} / {stopped:.0%} | {r.flips} "
+            f"| {r.bad_adaptive_s:g} | {r.needless_fallbacks} | {r.runaway_at_zero:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def _case(task: tuple[Path, float, tuple[float, float], str | None]) -> Row:
+    return case(*task)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("scenarios", nargs="*", type=Path)
     parser.add_argument("--sample-times", default=",".join(str(t) for t in SAMPLE_TIMES))
+    parser.add_argument("--ablate", choices=ABLATIONS, help="take one measure out (doc)")
+    parser.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
+    parser.add_argument("--markdown", action="store_true", help="print the README's table")
     args = parser.parse_args()
     paths = args.scenarios or sorted(REAL.glob("*.yaml"))
     times = [float(x) for x in args.sample_times.split(",")]
+    if args.ablate:
+        print(f"# without {args.ablate}", flush=True)
     rows = []
-    for ts in times:
-        gains = tune_pi(ts)
-        print(f"# Ts {ts * 1e3:g} ms: fixed PI kp {gains[0]:.4g}, ki {gains[1]:.4g} /s", flush=True)
-        for path in paths:
-            row = case(path, ts, gains)
-            rows.append(row)
-            print(row.line(), flush=True)
+    with ProcessPoolExecutor(args.jobs) as pool:
+        for ts in times:
+            gains = tune_pi(ts)
+            print(
+                f"# Ts {ts * 1e3:g} ms: fixed PI kp {gains[0]:.4g}, ki {gains[1]:.4g} /s",
+                flush=True,
+            )
+            tasks = [(path, ts, gains, args.ablate) for path in paths]
+            for row in pool.map(_case, tasks):
+                rows.append(row)
+                print(row.line(), flush=True)
     worst = max(rows, key=lambda r: r.vs_pi)
     bad = sum(r.bad_adaptive_s for r in rows)
     needless = sum(r.needless_fallbacks for r in rows)
+    over = sum(1 for r in rows if r.vs_pi > 1.25)
     print(
         f"# worst adaptive / fixed PI {worst.vs_pi:.3g} ({worst.scenario}, {worst.ts_ms:g} ms); "
-        f"bad seconds in ADAPTIVE {bad:g}; needless fallbacks {needless}"
+        f"runs over 1.25x the fixed PI {over} of {len(rows)}; bad seconds in ADAPTIVE {bad:g}; "
+        f"needless fallbacks {needless}; largest off the model at r = 0 "
+        f"{max(r.runaway_at_zero for r in rows):.2f} rad/s"
     )
+    if args.markdown:
+        print(markdown(rows))
     return 0
 
 

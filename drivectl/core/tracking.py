@@ -18,6 +18,10 @@ wrong mode, a wrong velocity unit).  These monitors look at the loop's behaviour
 - ``NO_RESPONSE``: the command at its limit all through a window while the speed does
   not move its way by more than the noise (``sigmas`` quiet levels): a drive not in
   torque mode, a jammed shaft, a velocity read in the wrong unit.
+
+``sigmas`` infinite turns both off (no threshold is ever passed, no speed change is
+ever enough): a loop judged by its model alone, as ``tools/robustness.py --ablate``
+measures it.
 """
 
 from __future__ import annotations
@@ -125,6 +129,8 @@ class TrackingMonitor:
     def _response(self, y: float, command: float) -> int:
         """NO_RESPONSE once the command has been at its limit, one way, for the window
         while the speed moved that way by no more than the noise."""
+        if self._sigmas == math.inf:
+            return 0
         at_limit = abs(command) >= self._limit * (1.0 - 1e-9)
         direction = math.copysign(1.0, command) if at_limit else 0.0
         if direction == 0.0 or direction != self._direction:

@@ -84,6 +84,11 @@ def discretize(
     return DiscretePlant(a, torque_constant_nm * gain, -load_torque_nm * gain)
 
 
+# estimates are noisy and a datasheet's ranges approximate: a motor within this share of
+# each range counts as within it
+RANGE_MARGIN = 0.1
+
+
 @dataclass(frozen=True, slots=True)
 class PhysicalRanges:
     """Prior ranges of the continuous motor (SI units), whatever the sample time."""
@@ -101,6 +106,35 @@ class PhysicalRanges:
             self.load_torque_nm,
             sample_time_s,
         )
+
+    def realizes(
+        self, plant: DiscretePlant, sample_time_s: float, margin: float = RANGE_MARGIN
+    ) -> bool:
+        """Whether some motor within the ranges (each widened by ``margin`` of itself) has
+        this (a, b, d) at this sample time.  The box of (a, b, d) holds every such motor
+        but also its corners' mixtures: a fast pole with a strong torque constant that no
+        inertia in range gives both of.  Only ratios to the inertia are identifiable (B/J
+        from a, Kt/J and load/J from b and d), so this asks whether one inertia makes all
+        three parameters fall within their ranges."""
+        a, b, d = plant
+        if not (0.0 < a < 1.0 and b > 0.0 and sample_time_s > 0.0):
+            return False
+        x = -math.log(a)  # B Ts / J
+        per_j = sample_time_s * _one_minus_exp_over_x(x)  # b = Kt per_j / J, d = -load per_j / J
+        ratios = (x / sample_time_s, b / per_j, -d / per_j)  # B/J, Kt/J, load/J
+        lo, hi = self.inertia_kg_m2
+        lo, hi = lo / (1.0 + margin), hi * (1.0 + margin)
+        ranges = (self.viscous_friction_nm_s, self.torque_constant_nm, self.load_torque_nm)
+        for ratio, (r_lo, r_hi) in zip(ratios, ranges, strict=True):
+            r_lo = r_lo - margin * abs(r_lo)
+            r_hi = r_hi + margin * abs(r_hi)
+            if ratio > 0.0:  # J = value / ratio for each value in [r_lo, r_hi]
+                lo, hi = max(lo, r_lo / ratio), min(hi, r_hi / ratio)
+            elif ratio < 0.0:
+                lo, hi = max(lo, r_hi / ratio), min(hi, r_lo / ratio)
+            elif not r_lo <= 0.0 <= r_hi:
+                return False
+        return lo <= hi
 
     def middle(self) -> tuple[float, float, float, float]:
         """A motor in the middle of the ranges: the geometric mean of the inertia's and the

@@ -106,6 +106,9 @@ class Safety:
         theta = loop.estimator.theta
         self.trusted = (theta.a, theta.b, theta.d)  # the last estimates the monitors trusted
         self._nominal = self.trusted  # the config's own motor (estimator.initial)
+        # a model to trust is one some motor within physical_bounds has (None: a box given
+        # in (a, b, d), nothing to check it against)
+        self._physical = drive.estimator.physical
         self.trusted_identified = False
         self.tau_c_s = cfg.fallback_time_constant_s or 2.0 * drive.reference_time_constant_s
         self.pi = FallbackPi(self._gains(), drive.control.torque_limit, ts)
@@ -383,7 +386,8 @@ class Safety:
                     self._since_outlier += 1
                     if self._since_outlier >= self._window and rms < half and not pinned:
                         self._u_good = self._u_prev_sent
-                        if self.identified:  # (unexcited: no model to fall back on)
+                        # (unexcited, or no motor in range: no model to fall back on)
+                        if self.identified and self._realizable(a_hat, b_hat, d_hat):
                             self.trusted = (a_hat, b_hat, d_hat)
                             self.trusted_identified = True
         elif state_before is FALLBACK:
@@ -417,6 +421,7 @@ class Safety:
                 shadow is not None
                 and self._shadow_good > self._trust_limit
                 and self._shadow_identified
+                and self._realizable(shadow.a, shadow.b, shadow.d)
             ):
                 self._adopt = shadow.theta  # the learner's do (it has seen excited data)
                 self.fire(Trigger.TRUST)
@@ -472,6 +477,13 @@ class Safety:
         self._stop_since_s = 0.0
         self.pi.gains = self._gains()
         self.pi.bumpless(self._u_prev_sent, y, y)
+
+    def _realizable(self, a: float, b: float, d: float) -> bool:
+        """Whether a motor within ``physical_bounds`` has these estimates (the box also
+        holds its corners' mixtures: a model there predicts one operating point and tunes
+        a PI for no motor)."""
+        physical = self._physical
+        return physical is None or physical.realizes(DiscretePlant(a, b, d), self.ts)
 
     def _new_bound(self) -> BoundContact:
         return BoundContact(self._box, self._bound_samples)

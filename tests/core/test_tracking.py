@@ -69,3 +69,12 @@ def test_a_saturated_command_the_speed_does_not_answer_is_no_response() -> None:
     for k in range(3 * WINDOW):  # at the limit, the speed climbing: it answers
         flags |= answering.add(0.2 * k, 4.0 + 0.2 * k, 30.0, 5.0)
     assert not flags & NO_RESPONSE
+
+
+def test_infinite_sigmas_turn_both_monitors_off() -> None:
+    m = TrackingMonitor(WINDOW, WINDOW, 0.015, TS, 5.0, sigmas=float("inf"))
+    flags = 0
+    for k in range(3 * WINDOW):  # jammed at the limit, then running away
+        flags |= m.add(0.0, 4.0, 6.0, 5.0)
+        flags |= m.add(1.3**k, 0.0, 0.0, 1.0)
+    assert flags == 0

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from drivectl.core.zoh import box_from_physical_ranges, discretize
+from drivectl.core.zoh import DiscretePlant, PhysicalRanges, box_from_physical_ranges, discretize
 
 
 def test_lesson_problem_1() -> None:
@@ -113,3 +113,45 @@ def test_implied_motor_says_what_a_box_means_at_its_sample_time() -> None:
     assert text.startswith("B/J 0.4 to 20 1/s, Kt/J ")
     lo, hi = (float(x) for x in text.split("Kt/J ")[1].split(" rad/s^2")[0].split(" to "))
     assert lo <= 4.0 and hi >= 80.0
+
+
+# drive.yaml's ranges
+RANGES = PhysicalRanges((0.01, 0.1), (0.001, 0.4), (0.25, 1.2), (-0.5, 0.5))
+
+
+@given(
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+    st.sampled_from([0.001, 0.01, 0.02]),
+)
+def test_every_motor_in_the_ranges_is_realized(
+    fj: float, fb: float, fk: float, fl: float, ts: float
+) -> None:
+    def within(r: tuple[float, float], f: float) -> float:
+        return r[0] + f * (r[1] - r[0])
+
+    motor = (
+        within(RANGES.inertia_kg_m2, fj),
+        within(RANGES.viscous_friction_nm_s, fb),
+        within(RANGES.torque_constant_nm, fk),
+        within(RANGES.load_torque_nm, fl),
+    )
+    assert RANGES.realizes(discretize(*motor, ts), ts, margin=1e-9)
+
+
+def test_a_corner_mixture_of_the_box_is_no_motor() -> None:
+    ts = 0.02
+    box = RANGES.box(ts)
+    # what rls learnt under 5 % cogging at 20 ms: inside the box, but B/J 36.8 1/s with
+    # Kt/J 150 rad/s^2 needs an inertia under 8 g m^2 for Kt <= 1.2 (the range starts at 10)
+    learnt = DiscretePlant(0.4793, 2.1165, 0.9731)
+    assert box.contains(*learnt)
+    assert not RANGES.realizes(learnt, ts)
+    # by hand: B/J = -ln(0.4793) / 0.02 = 36.77 1/s; b = Kt/J Ts (1 - a) / x, x = 0.7354,
+    # so Kt/J = 2.1165 * 0.7354 / (0.02 * 0.5207) = 149.5: J <= 1.2 * 1.1 / 149.5 = 8.8 g m^2
+    # against the inertia's 10 / 1.1 = 9.1 g m^2
+    assert RANGES.realizes(learnt, ts, margin=0.2)  # (1.44 / 149.5 = 9.6 >= 10 / 1.2 = 8.3)
+    assert not RANGES.realizes(DiscretePlant(1.0, 0.2, 0.0), ts)  # no friction: B/J 0
+    assert not RANGES.realizes(DiscretePlant(0.9, -0.1, 0.0), ts)  # a torque the wrong way
