@@ -40,9 +40,12 @@ def test_coulomb_friction_with_stiction_within_3_times_the_ideal_plant(
 
 @pytest.mark.parametrize("ts", [0.02, 0.001])
 @pytest.mark.parametrize(
-    "name", ["coulomb-15-reversing", "backlash-0.5deg", "torque-lag-3ms", "dead-time-half"]
+    "name",
+    # (cogging at 20 ms was 2.9 times the fixed PI while rls's corner-of-the-box model,
+    # no motor in physical_bounds, could be trusted and tune the fallback PI)
+    ["coulomb-15-reversing", "backlash-0.5deg", "torque-lag-3ms", "dead-time-half", "cogging-5"],
 )
-def test_where_the_model_holds_or_friction_reverses_no_worse_than_the_fixed_pi(
+def test_friction_backlash_lags_and_cogging_no_worse_than_the_fixed_pi(
     name: str, ts: float
 ) -> None:
     row = case(name, ts)
@@ -55,4 +58,10 @@ def test_unmodelled_dynamics_end_in_the_fallback_not_in_a_runaway(ts: float) -> 
     row = case("rohrs-lesson", ts)
     assert row.shares["FALLBACK"] > 0.9 and row.flips == 3, row.line()  # the third fall holds
     assert row.shares["SAFE_STOP"] + row.shares["FAULT"] == 0.0, row.line()
-    assert row.vs_pi <= 1.3, row.line()  # (27.7 rad/s at zero reference before at 1 ms)
+    # the start-up oscillation stopped before the tracking window has filled: 2.1 rad/s
+    # off the model at zero reference (6.5 with a full window first, 27.7 before the
+    # tracking monitor); the price, with the fallback PI from the config's motor at twice
+    # the reference model's time constant, is the RMS against the fixed PI (1.14 -> 1.67
+    # at 1 ms: README, "Real motors")
+    assert row.runaway_at_zero <= 2.2, row.line()
+    assert row.vs_pi <= 1.7, row.line()

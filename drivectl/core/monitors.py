@@ -51,6 +51,16 @@ class WindowedRms:
         self.rms = rms
         return rms
 
+    @property
+    def window_rms(self) -> float:
+        """The RMS over the whole window once half of it has been seen, the values not yet
+        seen counted as zero (0 before): never above ``rms``, equal to it once ``full`` (a
+        threshold on it can act before the window has filled, on evidence already enough)."""
+        n = len(self._squares)
+        if 2 * self._count < n or not self._sum > 0.0:
+            return 0.0
+        return math.sqrt(self._sum / n)
+
 
 class WindowedShare:
     """The share of the last ``n`` flags that were true."""

@@ -375,7 +375,7 @@ class Safety:
                     else FaultCode.BOUND_CONTACT
                 )
                 if self.fire(Trigger.DISTRUST, code, reference, y):
-                    self._count_fall(code)
+                    self._count_fall(code, reference, y)
             else:
                 # trusted: the last estimates and command after a whole residual window
                 # without a prediction error over half the threshold
@@ -500,15 +500,21 @@ class Safety:
             a, b, self.ts, self.tau_c_s, min_integral_s=INTEGRAL_SHARE * self.tau_c_s
         )
 
-    def _count_fall(self, code: FaultCode) -> None:
+    def _count_fall(self, code: FaultCode, reference: float, y: float) -> None:
         """A fall to FALLBACK: the third within ``falls_window`` blocks ADAPTIVE for the
-        run (a loop that cycles in and out does worse than the fallback alone)."""
+        run (a loop that cycles in and out does worse than the fallback alone), and the
+        fallback PI from then on is the config's motor's: estimates of a model that failed
+        that often tune it by chance (on unmodelled dynamics at 20 ms one run's last
+        trusted estimates gave kp 0.26, another's 0.057)."""
         falls = self._falls
         falls.append(self._k)
         while falls and falls[0] <= self._k - self._falls_window:
             falls.popleft()
         if len(falls) >= self.cfg.max_falls and not self.adaptation_blocked:
             self.adaptation_blocked = True
+            self.trusted_identified = False  # (the PI from the config's motor)
+            self.pi.gains = self._gains()
+            self.pi.bumpless(self._u_good, reference, y)
             self.reports.append(
                 Note(
                     Severity.WARNING,

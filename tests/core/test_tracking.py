@@ -78,3 +78,15 @@ def test_infinite_sigmas_turn_both_monitors_off() -> None:
         flags |= m.add(0.0, 4.0, 6.0, 5.0)
         flags |= m.add(1.3**k, 0.0, 0.0, 1.0)
     assert flags == 0
+
+
+def test_an_oscillation_from_the_start_trips_before_the_window_fills() -> None:
+    # the run's first window: an error that grows (a loop unstable from its start) trips
+    # once the half-window's RMS, the samples to come counted as zero, is past the
+    # threshold; a start-up kick that decays is left to the full window
+    growing = [0.3 * (-1.0) ** (k // 3) * 1.08**k for k in range(WINDOW)]  # (under the runaway)
+    m = monitor()
+    raised_at = next(k for k, e in enumerate(growing) if feed(m, [e]) & TRACKING)
+    assert WINDOW // 2 <= raised_at < WINDOW - 1
+    decaying = [2.0 * 0.9**k for k in range(WINDOW)]
+    assert feed(monitor(), decaying) == 0

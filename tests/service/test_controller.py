@@ -239,7 +239,9 @@ def test_bursts_of_lost_frames_are_no_invalid_frame_flood() -> None:
     assert w.protocol.codec.feedback_stream.jumps == 20
     assert w.protocol.codec.feedback_lost == 80
     assert w.ctl.protocol.rejected() == {}
-    assert w.ctl.safety.state is State.ADAPTIVE  # more than 5 in 1 s would have been FAULT
+    # more than 5 in 1 s would have been FAULT (the speed held at 0 under a 5 rad/s step
+    # is the tracking monitor's: FALLBACK)
+    assert w.ctl.safety.state is not State.FAULT
     assert all(math.isnan(s.result.prediction_error) for s in w.samples[1:])  # no regression
     # across a gap; frames that are wrong are still the flood
     for i in range(6):
