@@ -36,7 +36,7 @@ wire:
   profile: drivectl            # the wire profile (config/drivectl.dbc)
   dbc: drivectl.dbc            # relative to this file
   node_id: 1                   # ids = base + node id (DriveFeedback 0x180 + node, ...)
-  max_counter_delta: 3         # accept up to two lost frames; a larger counter jump is rejected
+  max_counter_delta: 3         # up to two lost frames; a larger counter jump resynchronizes
 enable: on_start               # on_start | on_setpoint (a Setpoint frame's enable request)
 status_rate: 10.0              # Hz, ControllerStatus frames
 log_interval: 5.0              # s between status log lines (latency p50/p99/max)
