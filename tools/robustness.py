@@ -44,6 +44,7 @@ import math
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from itertools import repeat
 from pathlib import Path
 
 import numpy as np
@@ -276,10 +277,6 @@ def markdown(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def _case(task: tuple[Path, float, tuple[float, float], str | None]) -> Row:
-    return case(*task)
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("scenarios", nargs="*", type=Path)
@@ -300,8 +297,7 @@ def main() -> int:
                 f"# Ts {ts * 1e3:g} ms: fixed PI kp {gains[0]:.4g}, ki {gains[1]:.4g} /s",
                 flush=True,
             )
-            tasks = [(path, ts, gains, args.ablate) for path in paths]
-            for row in pool.map(_case, tasks):
+            for row in pool.map(case, paths, repeat(ts), repeat(gains), repeat(args.ablate)):
                 rows.append(row)
                 print(row.line(), flush=True)
     worst = max(rows, key=lambda r: r.vs_pi)

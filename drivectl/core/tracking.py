@@ -116,17 +116,16 @@ class TrackingMonitor:
         before = recent[i]
         recent[i] = abs(e)
         self._i = i + 1 if i + 1 < len(recent) else 0
-        runaway = abs(e) > RUNAWAY_FACTOR * threshold and abs(e) > before
-        # (and the error still there: a kick the loop has already recovered from is past)
-        # before the window has filled (the run's first window): its RMS with the samples
-        # to come counted as zero, and the error growing (a start-up kick that decays is
-        # the window's to judge; a loop that oscillates from its start is not left to run
-        # for a whole window)
+        growing = abs(e) > before
+        runaway = abs(e) > RUNAWAY_FACTOR * threshold and growing
+        # the window's RMS (and the error still there: a kick the loop has already
+        # recovered from is past); in the run's first window, from its half on, the RMS
+        # with the samples to come counted as zero, and only if the error grows (a
+        # start-up kick that decays is the full window's to judge; a loop that oscillates
+        # from its start is not left to run for a whole window)
         window = self._e
-        full = window.full
-        early = not full and window.window_rms > threshold and abs(e) > before
-        bad = (full and e_rms > threshold and abs(e) > threshold) or runaway
-        bad = bad or (early and abs(e) > threshold)
+        beyond = window.window_rms > threshold and abs(e) > threshold
+        bad = runaway or (beyond and (window.full or growing))
         flags = TRACKING if bad else 0
         if abs(motion) <= QUIET_MOTION * abs(reference) + 3.0 * math.sqrt(sigma2) and not flags:
             e2 = min(e * e, 9.0 * sigma2)  # (a misfit cannot teach it to ignore itself fast)

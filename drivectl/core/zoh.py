@@ -110,31 +110,9 @@ class PhysicalRanges:
     def realizes(
         self, plant: DiscretePlant, sample_time_s: float, margin: float = RANGE_MARGIN
     ) -> bool:
-        """Whether some motor within the ranges (each widened by ``margin`` of itself) has
-        this (a, b, d) at this sample time.  The box of (a, b, d) holds every such motor
-        but also its corners' mixtures: a fast pole with a strong torque constant that no
-        inertia in range gives both of.  Only ratios to the inertia are identifiable (B/J
-        from a, Kt/J and load/J from b and d), so this asks whether one inertia makes all
-        three parameters fall within their ranges."""
-        a, b, d = plant
-        if not (0.0 < a < 1.0 and b > 0.0 and sample_time_s > 0.0):
-            return False
-        x = -math.log(a)  # B Ts / J
-        per_j = sample_time_s * _one_minus_exp_over_x(x)  # b = Kt per_j / J, d = -load per_j / J
-        ratios = (x / sample_time_s, b / per_j, -d / per_j)  # B/J, Kt/J, load/J
-        lo, hi = self.inertia_kg_m2
-        lo, hi = lo / (1.0 + margin), hi * (1.0 + margin)
-        ranges = (self.viscous_friction_nm_s, self.torque_constant_nm, self.load_torque_nm)
-        for ratio, (r_lo, r_hi) in zip(ratios, ranges, strict=True):
-            r_lo = r_lo - margin * abs(r_lo)
-            r_hi = r_hi + margin * abs(r_hi)
-            if ratio > 0.0:  # J = value / ratio for each value in [r_lo, r_hi]
-                lo, hi = max(lo, r_lo / ratio), min(hi, r_hi / ratio)
-            elif ratio < 0.0:
-                lo, hi = max(lo, r_hi / ratio), min(hi, r_lo / ratio)
-            elif not r_lo <= 0.0 <= r_hi:
-                return False
-        return lo <= hi
+        """Whether some motor within the ranges has this (a, b, d): ``RealizableCheck``
+        (build that once where it is asked every sample)."""
+        return RealizableCheck(self, sample_time_s, margin)(*plant)
 
     def middle(self) -> tuple[float, float, float, float]:
         """A motor in the middle of the ranges: the geometric mean of the inertia's and the
@@ -151,6 +129,71 @@ class PhysicalRanges:
             math.sqrt(kt[0] * kt[1]),
             0.5 * (tl[0] + tl[1]),
         )
+
+
+def _per_inertia(a: float, sample_time_s: float) -> tuple[float, float]:
+    """B/J in 1/s from a, and the factor that turns b (or -d) into Kt/J (or load/J): the
+    ZOH's b is Kt/J Ts (1 - e^-x) / x with x = B Ts / J.  Both infinite for a <= 0."""
+    if a <= 0.0:
+        return math.inf, math.inf
+    x = -math.log(a)
+    return x / sample_time_s, 1.0 / (sample_time_s * _one_minus_exp_over_x(x))
+
+
+def _widened(r: tuple[float, float], margin: float) -> tuple[float, float]:
+    """A range widened by ``margin`` of each end's size."""
+    return r[0] - margin * abs(r[0]), r[1] + margin * abs(r[1])
+
+
+def _narrowed(lo: float, hi: float, new_lo: float, new_hi: float) -> tuple[float, float]:
+    """[lo, hi] intersected with [new_lo, new_hi] (empty if lo > hi)."""
+    return (new_lo if new_lo > lo else lo), (new_hi if new_hi < hi else hi)
+
+
+class RealizableCheck:
+    """Whether some motor within ``PhysicalRanges`` (each range widened by ``margin`` of
+    itself) has an (a, b, d) at one sample time.  The box of (a, b, d) holds every such
+    motor but also its corners' mixtures: a fast pole with a strong torque constant that
+    no inertia in range gives both of.  Only ratios to the inertia are identifiable (B/J
+    from a, Kt/J and load/J from b and d), so this asks whether one inertia puts all three
+    parameters within their ranges.  The widened ranges are worked out once (it is asked
+    every sample)."""
+
+    __slots__ = ("_inertia", "_kt", "_load", "_ts", "_viscous")
+
+    def __init__(
+        self, ranges: PhysicalRanges, sample_time_s: float, margin: float = RANGE_MARGIN
+    ) -> None:
+        if not sample_time_s > 0.0:
+            raise ValueError(f"sample time must be > 0 s, got {sample_time_s!r}")
+        lo, hi = ranges.inertia_kg_m2
+        self._inertia = (lo / (1.0 + margin), hi * (1.0 + margin))
+        self._viscous = _widened(ranges.viscous_friction_nm_s, margin)
+        self._kt = _widened(ranges.torque_constant_nm, margin)
+        self._load = _widened(ranges.load_torque_nm, margin)
+        self._ts = sample_time_s
+
+    def __call__(self, a: float, b: float, d: float) -> bool:
+        if not (0.0 < a < 1.0 and b > 0.0):
+            return False
+        friction, per_unit = _per_inertia(a, self._ts)  # B/J; Kt/J = b per_unit
+        lo, hi = self._inertia
+        # J = value / ratio for each value of a range (B/J and Kt/J are > 0 here); the
+        # bounds as conditionals, not max() and min(): this runs every sample
+        v_lo, v_hi = self._viscous
+        lo, hi = _narrowed(lo, hi, v_lo / friction, v_hi / friction)
+        kt_j = b * per_unit
+        k_lo, k_hi = self._kt
+        lo, hi = _narrowed(lo, hi, k_lo / kt_j, k_hi / kt_j)
+        load_j = -d * per_unit
+        l_lo, l_hi = self._load
+        if load_j > 0.0:
+            lo, hi = _narrowed(lo, hi, l_lo / load_j, l_hi / load_j)
+        elif load_j < 0.0:
+            lo, hi = _narrowed(lo, hi, l_hi / load_j, l_lo / load_j)
+        elif not l_lo <= 0.0 <= l_hi:
+            return False
+        return lo <= hi
 
 
 def resample(theta: DiscretePlant, from_s: float, to_s: float) -> DiscretePlant:
@@ -173,20 +216,10 @@ def implied_motor(box: ParameterBox, sample_time_s: float) -> str:
     """What a box of (a, b, d) means at one sample time, as the continuous motor's ratios
     (only ratios to the inertia are identifiable): B/J in 1/s from a, Kt/J in rad/s^2 per
     command unit and load/J in rad/s^2 from b and d (at the box's a extremes)."""
-    ts = sample_time_s
-
-    def friction_over_inertia(a: float) -> float:
-        return math.inf if a <= 0.0 else -math.log(a) / ts
-
-    def per_unit_a(a: float) -> float:  # x/J = (b or -d) * that, from b = Kt/J Ts (1-e^-x)/x
-        f = friction_over_inertia(a)
-        if math.isinf(f):
-            return math.inf
-        return 1.0 / (ts * _one_minus_exp_over_x(f * ts))
-
-    lo, hi = per_unit_a(box.a_max), per_unit_a(box.a_min)
+    f_lo, lo = _per_inertia(box.a_max, sample_time_s)
+    f_hi, hi = _per_inertia(box.a_min, sample_time_s)
     return (
-        f"B/J {friction_over_inertia(box.a_max):.4g} to {friction_over_inertia(box.a_min):.4g} "
+        f"B/J {f_lo:.4g} to {f_hi:.4g} "
         f"1/s, Kt/J {box.b_min * lo:.4g} to {box.b_max * hi:.4g} rad/s^2 per unit, "
         f"load/J {-box.d_max * (hi if box.d_max > 0 else lo):.4g} to "
         f"{-box.d_min * (hi if box.d_min < 0 else lo):.4g} rad/s^2"

@@ -25,7 +25,7 @@ from drivectl.core.loop import AdaptiveLoop, Mode, StepResult
 from drivectl.core.monitors import BoundContact, EventRate, Excitation, WindowedRms, WindowedShare
 from drivectl.core.supervisor import Action, State, Supervisor, Trigger
 from drivectl.core.tracking import NO_RESPONSE, TRACKING, TrackingMonitor
-from drivectl.core.zoh import DiscretePlant
+from drivectl.core.zoh import DiscretePlant, RealizableCheck
 from drivectl.fast import (
     ADAPTIVE,
     BOUND_CONTACT,
@@ -108,8 +108,9 @@ class Safety:
         self._nominal = self.trusted  # the config's own motor (estimator.initial)
         # a model to trust is one some motor within physical_bounds has (None: a box given
         # in (a, b, d), nothing to check it against)
-        self._physical = drive.estimator.physical
-        self.trusted_identified = False
+        physical = drive.estimator.physical
+        self._realizable = None if physical is None else RealizableCheck(physical, ts)
+        self.trusted_identified = False  # self.trusted were identified under excitation
         self.tau_c_s = cfg.fallback_time_constant_s or 2.0 * drive.reference_time_constant_s
         self.pi = FallbackPi(self._gains(), drive.control.torque_limit, ts)
         self._limit = drive.control.torque_limit
@@ -140,7 +141,6 @@ class Safety:
         self._rest = drive.estimator.rest_speed  # the motor at rest: within this of zero
         self.identified = False  # the estimates have met excited data since they were set
         self._shadow_identified = False  # and the background learner's
-        self.trusted_identified = False  # self.trusted were identified under excitation
         self._k = 0  # samples monitored (the falls' clock)
         self._falls: deque[int] = deque()  # when the loop fell to FALLBACK, in samples
         self._falls_window = samples(cfg.falls_window_s)
@@ -387,7 +387,7 @@ class Safety:
                     if self._since_outlier >= self._window and rms < half and not pinned:
                         self._u_good = self._u_prev_sent
                         # (unexcited, or no motor in range: no model to fall back on)
-                        if self.identified and self._realizable(a_hat, b_hat, d_hat):
+                        if self.identified and self._physical(a_hat, b_hat, d_hat):
                             self.trusted = (a_hat, b_hat, d_hat)
                             self.trusted_identified = True
         elif state_before is FALLBACK:
@@ -421,7 +421,7 @@ class Safety:
                 shadow is not None
                 and self._shadow_good > self._trust_limit
                 and self._shadow_identified
-                and self._realizable(shadow.a, shadow.b, shadow.d)
+                and self._physical(shadow.a, shadow.b, shadow.d)
             ):
                 self._adopt = shadow.theta  # the learner's do (it has seen excited data)
                 self.fire(Trigger.TRUST)
@@ -478,12 +478,12 @@ class Safety:
         self.pi.gains = self._gains()
         self.pi.bumpless(self._u_prev_sent, y, y)
 
-    def _realizable(self, a: float, b: float, d: float) -> bool:
+    def _physical(self, a: float, b: float, d: float) -> bool:
         """Whether a motor within ``physical_bounds`` has these estimates (the box also
         holds its corners' mixtures: a model there predicts one operating point and tunes
         a PI for no motor)."""
-        physical = self._physical
-        return physical is None or physical.realizes(DiscretePlant(a, b, d), self.ts)
+        check = self._realizable
+        return check is None or check(a, b, d)
 
     def _new_bound(self) -> BoundContact:
         return BoundContact(self._box, self._bound_samples)
