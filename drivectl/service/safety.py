@@ -135,7 +135,10 @@ class Safety:
         self.shadow_residual = WindowedRms(self._window)  # the background learner's
         self.shadow_bound = self._new_bound()
         self._shadow_good = 0
-        self.adaptation_blocked = False  # the configured model is known wrong: no ADAPTIVE
+        # no ADAPTIVE: the configured model is known wrong (the drive announces another
+        # delay: for the run), or it failed too often (until a reset)
+        self._delay_blocked = False
+        self._falls_blocked = False
         # excited: the windowed information's least eigenvalue over its samples beyond this
         self._excited_level = cfg.excitation_level * samples(cfg.excitation_window_s)
         self._rest = drive.estimator.rest_speed  # the motor at rest: within this of zero
@@ -259,10 +262,19 @@ class Safety:
         elif speed > self.cfg.max_speed_rad_s and self.state in (State.ADAPTIVE, State.FALLBACK):
             self.fire(Trigger.STOP, FaultCode.SPEED_LIMIT, y=velocity)
 
+    @property
+    def adaptation_blocked(self) -> bool:
+        return self._delay_blocked or self._falls_blocked
+
     def request_reset(self, now_s: float) -> bool:
-        if self.state in (State.SAFE_STOP, State.FAULT) and self.cause_gone(now_s):
-            return self.fire(Trigger.RESET)
-        return False
+        """RESET from SAFE_STOP or FAULT once the cause is gone; it also forgives the falls
+        (the operator has looked: ADAPTIVE may be earned again), not a delay mismatch."""
+        stopped = self.state in (State.SAFE_STOP, State.FAULT)
+        if not (stopped and self.cause_gone(now_s) and self.fire(Trigger.RESET)):
+            return False
+        self._falls.clear()
+        self._falls_blocked = False
+        return True
 
     def request_stop(self, y: float) -> None:
         self.fire(Trigger.STOP, FaultCode.STOP_REQUESTED, y=y)
@@ -288,7 +300,7 @@ class Safety:
     def block_adaptation(self) -> None:
         """The configured model is known wrong (the drive announces another input delay):
         FALLBACK from now on (or from the start), never back to ADAPTIVE in this run."""
-        self.adaptation_blocked = True
+        self._delay_blocked = True
         if self.state is ADAPTIVE:
             self.fire(Trigger.DISTRUST, FaultCode.DELAY_MISMATCH)
 
@@ -374,8 +386,7 @@ class Safety:
                     if flags & RESIDUAL
                     else FaultCode.BOUND_CONTACT
                 )
-                if self.fire(Trigger.DISTRUST, code, reference, y):
-                    self._count_fall(code, reference, y)
+                self.distrust(code, reference, y)
             else:
                 # trusted: the last estimates and command after a whole residual window
                 # without a prediction error over half the threshold
@@ -500,6 +511,13 @@ class Safety:
             a, b, self.ts, self.tau_c_s, min_integral_s=INTEGRAL_SHARE * self.tau_c_s
         )
 
+    def distrust(self, code: FaultCode, reference: float = 0.0, y: float = 0.0) -> bool:
+        """A monitor distrusts the adaptive loop: FALLBACK, counted as a fall."""
+        if not self.fire(Trigger.DISTRUST, code, reference, y):
+            return False
+        self._count_fall(code, reference, y)
+        return True
+
     def _count_fall(self, code: FaultCode, reference: float, y: float) -> None:
         """A fall to FALLBACK: the third within ``falls_window`` blocks ADAPTIVE for the
         run (a loop that cycles in and out does worse than the fallback alone), and the
@@ -511,7 +529,7 @@ class Safety:
         while falls and falls[0] <= self._k - self._falls_window:
             falls.popleft()
         if len(falls) >= self.cfg.max_falls and not self.adaptation_blocked:
-            self.adaptation_blocked = True
+            self._falls_blocked = True
             self.trusted_identified = False  # (the PI from the config's motor)
             self.pi.gains = self._gains()
             self.pi.bumpless(self._u_good, reference, y)
@@ -521,6 +539,7 @@ class Safety:
                     f"supervisor: {len(falls)} falls to FALLBACK within "
                     f"{self.cfg.falls_window_s:g} s (the last on {code.name}): FALLBACK for "
                     "the rest of the run, no adaptation (the motor is not what the model "
-                    "can describe: README, 'The safety supervisor'); a reset starts again",
+                    "can describe: README, 'The safety supervisor'); a stop and a reset "
+                    "start again",
                 )
             )

@@ -172,3 +172,37 @@ def test_a_loop_that_keeps_falling_stays_in_fallback_and_says_why_once() -> None
     assert states.count(State.FALLBACK) == 3 and states[-1] == State.FALLBACK
     assert State.SAFE_STOP not in states  # the fallback holds it
     assert np.max(np.abs(c["velocity"])) < 15.0
+
+
+def test_a_reset_forgives_the_falls_but_not_a_delay_mismatch() -> None:
+    """Three falls block ADAPTIVE until the operator stops and resets the axis; a drive
+    announcing another delay blocks it for the run, reset or not."""
+    from drivectl.build import make_loop
+    from drivectl.core.supervisor import Trigger
+    from drivectl.service.safety import FaultCode, Safety
+
+    drive = load_drive_config(ROOT / "config/drive.yaml")
+    safety = Safety(drive, make_loop(drive))
+    safety.start()
+    for fall in range(drive.service.safety.max_falls):
+        if fall:
+            safety.fire(Trigger.TRUST)  # (what earned re-entry does)
+        assert safety.state is State.ADAPTIVE
+        assert safety.distrust(FaultCode.TRACKING)
+        assert safety.state is State.FALLBACK
+    assert safety.state is State.FALLBACK and safety.adaptation_blocked
+    assert [n.severity.name for n in safety.reports if hasattr(n, "severity")] == ["WARNING"]
+
+    def stop_reset_start() -> State:
+        safety.request_stop(0.0)
+        safety.fire(Trigger.STOPPED)
+        assert safety.state is State.SAFE_STOP
+        assert safety.request_reset(0.0)
+        safety.start()
+        return safety.state
+
+    assert stop_reset_start() is State.ADAPTIVE and not safety.adaptation_blocked
+    safety.block_adaptation()
+    assert safety.state is State.FALLBACK
+    assert stop_reset_start() is State.FALLBACK
+    assert safety.fault_code is FaultCode.DELAY_MISMATCH
