@@ -24,6 +24,7 @@ import numpy as np
 from drivectl.config import DriveConfig, MachineConfig, Scenario
 from drivectl.config.service import EnablePolicy, ReferenceConfig, ReferenceSourceKind
 from drivectl.core.commission import Step, Suggestion, steps_of, suggest
+from drivectl.core.diagnose import Coulomb, Lacks, coulomb, lacks
 from drivectl.core.excitation import Excitation, ExcitationSettings
 from drivectl.core.fallback import gains_from_model
 from drivectl.core.identify import Identification, identify
@@ -52,6 +53,7 @@ class Options:
     settle_s: float = 1.0  # the offset alone before the PRBS (not fitted)
     seed: int = 1
     step_rad_s: float | None = None  # the speed step to size the reference model for
+    directions: int = 2  # 1: the offset's direction only (no Coulomb friction told apart)
 
 
 class Outcome(NamedTuple):
@@ -68,6 +70,8 @@ class Report(NamedTuple):
     samples: int  # fitted samples
     partial: bool
     warnings: tuple[str, ...] = ()  # why the fit may not be the motor's (empty: none seen)
+    lacks: Lacks = Lacks(None, None, None)  # what the residuals show the model lacks
+    coulomb: Coulomb = Coulomb.NOT_FITTED
 
 
 def settings(drive: DriveConfig, options: Options) -> ExcitationSettings:
@@ -109,6 +113,7 @@ def settings(drive: DriveConfig, options: Options) -> ExcitationSettings:
         gains=gains_from_model(a, b, ts, OFFSET_TIME_CONSTANT_S),
         sample_time_s=ts,
         seed=options.seed,
+        directions=options.directions,
     )
 
 
@@ -245,10 +250,46 @@ def analyse(outcome: Outcome, drive: DriveConfig, steps: tuple[Step, ...]) -> Re
             f"identify: {outcome.stopped or 'the run stopped'}: {taken} excited samples, "
             f"at least {needed:.0f} needed to fit"
         )
-    found = identify(exc.velocity, exc.torque, drive.sample_time_s)
+    ts = drive.sample_time_s
+    found = identify(exc.velocity, exc.torque, ts)
+    missing = lacks(found.best, exc.velocity, exc.torque, ts)
+    verdict = coulomb(found.best, missing)
     suggestion = suggest(found, drive.control.torque_limit, steps)
-    warnings = doubts(exc, found, drive.control.torque_limit)
-    return Report(found, suggestion, found.best.samples, outcome.stopped is not None, warnings)
+    warnings = doubts(exc, found, drive.control.torque_limit) + lacking(missing, verdict)
+    partial = outcome.stopped is not None
+    return Report(found, suggestion, found.best.samples, partial, warnings, missing, verdict)
+
+
+def lacking(found: Lacks, verdict: Coulomb) -> tuple[str, ...]:
+    """One line for each thing the fit's errors show the model lacks."""
+    out = []
+    if verdict is Coulomb.AIDING:
+        out.append(
+            "the two directions need loads no friction explains (a Coulomb term that helps "
+            "the motion): the load changed between the halves of the run, or it depends on "
+            "the direction; the fit's d is their mean"
+        )
+    if (r := found.resonance) is not None:
+        out.append(
+            f"the fit's errors ring at {r.frequency_hz:.3g} Hz ({r.ratio:.0f} x their "
+            "spectrum's median): a resonance or dynamics the first-order model lacks (a "
+            "compliant coupling, a filter, an unmodelled mode); the adaptive loop may excite "
+            "it: a slower reference model, or a notch filter in the drive"
+        )
+    if (h := found.harmonic) is not None:
+        out.append(
+            f"the fit's errors follow the shaft angle, {h.cycles_per_rev} cycles per "
+            f"revolution ({h.amplitude_rad_s:.3g} rad/s): cogging, or an eccentric encoder; "
+            "the model takes it for noise and the loop does not cancel it"
+        )
+    if (g := found.lag) is not None:
+        out.append(
+            "the fit's errors depend on the speed and torque one sample further back "
+            f"({g.spread_rad_s:.4g} -> {g.spread_second_order_rad_s:.4g} rad/s with them): a "
+            "lag the input delays 0..3 do not explain (a torque loop's lag or filter, a "
+            "dead time of part of a sample)"
+        )
+    return tuple(out)
 
 
 SATURATED_SHARE = 0.2  # more of the samples at the torque limit: the PRBS was cut off
@@ -260,14 +301,18 @@ def doubts(exc: Excitation, found: Identification, torque_limit: float) -> tuple
     the command at the limit much of the time, the delays not told apart by the data."""
     s = exc.settings
     out = []
-    speed = exc.velocity[np.isfinite(exc.velocity)]
-    middle = float(np.median(speed)) if len(speed) else math.nan
-    if not abs(middle - s.speed_offset_rad_s) <= 0.5 * s.guard_rad_s:
-        out.append(
-            f"the speed stayed near {middle:.3g} rad/s, not the offset "
-            f"{s.speed_offset_rad_s:g}: the torque limit cannot hold it, or the initial "
-            "estimates are far off (a lower --offset)"
-        )
+    halves = (exc.velocity[: s.first_half], -exc.velocity[s.first_half :])
+    for sign, half in zip((1.0, -1.0), halves, strict=False):
+        speed = half[np.isfinite(half)]
+        if not len(speed):
+            continue
+        middle = float(np.median(speed))
+        if not abs(middle - s.speed_offset_rad_s) <= 0.5 * s.guard_rad_s:
+            out.append(
+                f"the speed stayed near {sign * middle:.3g} rad/s, not the offset "
+                f"{sign * s.speed_offset_rad_s:g}: the torque limit cannot hold it, or the "
+                "initial estimates are far off (a lower --offset)"
+            )
     torque = exc.torque[np.isfinite(exc.torque)]
     share = float(np.mean(np.abs(torque) >= torque_limit * (1.0 - 1e-9))) if len(torque) else 0.0
     if share > SATURATED_SHARE:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from drivectl.core.commission import HEADROOM, LOAD_SHARE, NOISE_FACTOR, RATIO_FACTOR
+from drivectl.core.diagnose import Coulomb
 from drivectl.identify import Outcome, Report
 
 
@@ -45,6 +46,7 @@ def report_lines(report: Report, outcome: Outcome, torque_limit: float) -> list[
         f"Kt/J {r.torque_constant_per_inertia:.4g} rad/s^2 per unit, "
         f"load/J {r.load_per_inertia_rad_s2:.4g} rad/s^2 "
         "(check them against the datasheet: J/B is the mechanical time constant)",
+        coulomb_line(report, torque_limit),
     ]
     if s.time_constant_s is None:
         top = max((abs(w1) for _, w1 in s.steps), default=math.nan)
@@ -59,6 +61,36 @@ def report_lines(report: Report, outcome: Outcome, torque_limit: float) -> list[
             f"{(1 - HEADROOM) * 100:.0f} % to spare"
         )
     return lines
+
+
+def coulomb_line(report: Report, torque_limit: float) -> str:
+    """What the fit says of Coulomb friction (a torque against the motion of constant size)."""
+    f = report.found.best
+    verdict = report.coulomb
+    if verdict is Coulomb.NOT_FITTED:
+        return (
+            "Coulomb friction: not told apart from the load (the run went one way: without "
+            "--one-direction it reverses)"
+        )
+    fc = f.coulomb_torque
+    half = abs(f.c_half_width_95 / f.b)
+    measured = f"{fc:.3g} +- {half:.2g} torque units"
+    if verdict is Coulomb.NOT_JUDGED:
+        return (
+            f"Coulomb friction: {measured} fitted, not judged: the fit misses dynamics (the "
+            "warnings), and a misfit moves it too"
+        )
+    if verdict is Coulomb.NONE:
+        return f"Coulomb friction: none told apart from zero ({measured})"
+    if verdict is Coulomb.AIDING:
+        return (
+            f"Coulomb friction: {measured} fitted, helping the motion: not friction (the warnings)"
+        )
+    fc_j = report.found.ratios.coulomb_per_inertia_rad_s2
+    return (
+        f"Coulomb friction: {measured} ({abs(fc) / torque_limit * 100:.0f} % of the torque limit; "
+        f"Fc/J {fc_j:.4g} rad/s^2): the command that just balances it, against the motion"
+    )
 
 
 def snippet_text(report: Report, source: str, axis: str | None, time_constant_s: float) -> str:
@@ -97,13 +129,15 @@ def snippet_text(report: Report, source: str, axis: str | None, time_constant_s:
         f"prediction error's spread {f.residual_std:.4g}",
         f"  initial: {{a: {s.initial.a:.8g}, b: {s.initial.b:.8g}, d: {s.initial.d:.8g}}}",
         f"  initial_spread: {{a: {s.initial_spread.a:.3g}, b: {s.initial_spread.b:.3g}, "
-        f"d: {s.initial_spread.d:.3g}}}   # the fit's 95 % half-widths (kind rls)",
+        f"d: {s.initial_spread.d:.3g}}}   # the fit's 95 % half-widths (kind rls)"
+        + ("; d's at least the Coulomb term" if report.coulomb is not Coulomb.NOT_FITTED else ""),
         "  # bounds replace physical_bounds; (a, b, d) hold at this sample_time only. They hold",
         f"  # B/J {_range(rg.friction_per_inertia_1_s)} 1/s, Kt/J "
         f"{_range(rg.torque_constant_per_inertia)} rad/s^2 per unit, load/J "
         f"{_range(rg.load_per_inertia_rad_s2)} rad/s^2:",
         f"  # the fit's 95 % intervals widened {RATIO_FACTOR:g}x either way, the load "
-        f"{RATIO_FACTOR:g}x plus {LOAD_SHARE * 100:.0f} % of the torque limit",
+        + ("and the Coulomb friction " if report.coulomb is not Coulomb.NOT_FITTED else "")
+        + f"{RATIO_FACTOR:g}x plus {LOAD_SHARE * 100:.0f} % of the torque limit",
         "  bounds:",
         f"    a: [{box.a_min:.8g}, {box.a_max:.8g}]",
         f"    b: [{box.b_min:.8g}, {box.b_max:.8g}]",

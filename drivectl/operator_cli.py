@@ -28,6 +28,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         settle_s=args.settle,
         seed=args.seed,
         step_rad_s=args.step,
+        directions=1 if args.one_direction else 2,
     )
     scenario = None
     if args.scenario:
@@ -78,15 +79,20 @@ def _plot(report: Any, outcome: Any, ts: float, path: Path) -> Path:
 
     exc = outcome.excitation
     velocity, torque = exc.velocity, exc.torque
-    first = int(np.argmax(np.isfinite(velocity)))
     model = np.full(len(velocity), np.nan)
-    model[first:] = free_run(report.found.best, torque[first:], float(velocity[first]))
+    half = exc.settings.first_half
+    for lo, hi in ((0, half), (half, len(velocity))):  # (from each direction's first sample)
+        seen = np.flatnonzero(np.isfinite(velocity[lo:hi]))
+        if len(seen):
+            first = lo + int(seen[0])
+            model[first:hi] = free_run(report.found.best, torque[first:hi], float(velocity[first]))
     best = report.found.best
     title = (
         f"identify: a {best.a:.5g}, b {best.b:.4g}, d {best.d:.4g}, delay {best.delay_samples}, "
         f"noise {best.residual_std:.3g} rad/s"
     )
-    return write_identify_plot(velocity, torque, model, ts, title, path)
+    reversal = half if half < len(velocity) else None
+    return write_identify_plot(velocity, torque, model, ts, title, path, reversal)
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -175,6 +181,12 @@ def add_operator_commands(sub: Any) -> None:
     )
     ident.add_argument(
         "--step", type=float, help="the speed step (from rest) to size the reference model for"
+    )
+    ident.add_argument(
+        "--one-direction",
+        action="store_true",
+        help="excite at +offset only (a mechanism that must not reverse; Coulomb friction "
+        "is then not told apart from the load)",
     )
     ident.add_argument("--seed", type=int, default=1, help="the PRBS's seed (default: 1)")
     ident.add_argument("--out", help="directory for snippet.yaml, identify.csv and identify.png")

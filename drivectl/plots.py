@@ -120,12 +120,23 @@ def write_replay_plot(csv_path: Path) -> Path:
 
 
 def write_identify_plot(
-    velocity: np.ndarray, torque: np.ndarray, model: np.ndarray, ts: float, title: str, path: Path
+    velocity: np.ndarray,
+    torque: np.ndarray,
+    model: np.ndarray,
+    ts: float,
+    title: str,
+    path: Path,
+    reversal: int | None = None,
 ) -> Path:
     """identify.png: the measured speed against the fitted model driven by the same torque
-    (from the first sample alone), and the torque."""
+    (from each direction's first sample alone), and the torque; ``reversal``: the first
+    excited sample at minus the offset (the settling before it is not shown)."""
     t = np.arange(len(velocity)) * ts
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), dpi=100, sharex=True)
+    if reversal is not None:
+        for ax in (top, bottom):
+            ax.axvline(reversal * ts, color="0.5", lw=0.8, ls=":")
+        top.annotate("reversed (its settling left out)", (reversal * ts, 0.0), fontsize=8)
     top.set_title(title)
     top.plot(t, velocity, lw=0.9, label="measured")
     top.plot(t, model, lw=0.9, ls="--", label="fitted model, from the torque alone")

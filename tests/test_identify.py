@@ -19,8 +19,9 @@ import pytest
 import yaml
 
 from drivectl.cli import main
-from drivectl.config import DriveConfig, Scenario, load_config, load_scenarios
+from drivectl.config import DriveConfig, Scenario, load_config, load_scenario, load_scenarios
 from drivectl.config.model import FaultKind, FaultSpec, at_sample_time
+from drivectl.core.diagnose import Coulomb
 from drivectl.errors import IdentifyError
 from drivectl.identify import Options, analyse, run_sim, settings, steps_for
 from drivectl.identify_report import snippet_text
@@ -31,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 
 from identify_scenarios import first_segment, shipped_config, truth  # noqa: E402
+from robustness import at, config_at  # noqa: E402
 
 FILES = sorted(glob.glob(str(ROOT / "config/scenarios/*.yaml")))
 CASES = [
@@ -123,8 +125,12 @@ SINGLE = [(p, sc) for p, sc in CASES if Path(p).parent.name == "scenarios"]
 def test_a_config_from_the_snippet_tracks_no_worse_than_the_shipped_one(
     path: str, scenario: Scenario, tmp_path: Path
 ) -> None:
-    """Over the scenario's seed and three more (one seed's figure moves by a few per cent):
-    the mean RMS tracking error with the snippet's keys against the shipped config's."""
+    """Over the scenario's seed and seven more (one seed's figure moves by a few per cent):
+    the median RMS tracking error with the snippet's keys against the shipped config's.
+    The median: at 1 ms rls sometimes takes joint-1ms's inertia drop at 14 s for a load
+    jump and undoes it as an outlier, a 0.9 rad/s transient (RMS 0.075 instead of 0.025)
+    in 1 to 2 seeds of 13 with the shipped config and the snippet's alike; which seeds is
+    chance (a dead zone 1 % larger moves it), and a mean of a few seeds is that chance."""
     file, drive = shipped_config(path, scenario)
     options = Options()
     report = analyse(
@@ -134,13 +140,13 @@ def test_a_config_from_the_snippet_tracks_no_worse_than_the_shipped_one(
     ours = load_config(with_snippet(file, text, scenario.sample_time_s, tmp_path)).axes[0]
     assert ours.estimator.initial_spread is not None
     assert ours.control.input_delay_samples == report.suggestion.input_delay_samples
-    seeds = [scenario.seed, 101, 102, 103]
+    seeds = [scenario.seed, *range(101, 108)]
     shipped = [simulate(scenario, drive, seed=s).summary["rms_tracking_error"] for s in seeds]
     start = scenario.initial_estimate  # (wrong-initial's: far outside what identify found)
     if start is not None and not ours.estimator.bounds.contains(*start):
         scenario = dataclasses.replace(scenario, initial_estimate=None)  # identify's instead
     snipped = [simulate(scenario, ours, seed=s).summary["rms_tracking_error"] for s in seeds]
-    assert np.mean(snipped) <= 1.02 * np.mean(shipped), (snipped, shipped)
+    assert np.median(snipped) <= 1.02 * np.median(shipped), (snipped, shipped)
 
 
 def test_the_suggested_time_constant_keeps_the_laws_commands_within_the_limit(
@@ -324,7 +330,7 @@ def test_a_doubtful_fit_is_said_in_the_snippet_and_exits_1(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """config/odrive.yaml's limit (1 N m) and initial motor (60 times the gain) on another
-    motor: the offset's PI never reaches 10 rad/s and the data cannot tell the delays."""
+    motor: the offset's PI reaches 10 rad/s in neither direction, each said."""
     out = tmp_path / "id"
     code = main(
         [
@@ -339,6 +345,67 @@ def test_a_doubtful_fit_is_said_in_the_snippet_and_exits_1(
     )
     err = capsys.readouterr().err
     assert code == 1
-    assert "identify: warning: the speed stayed near " in err
-    assert "identify: warning: the delays are not told apart" in err
+    assert "identify: warning: the speed stayed near 1.42 rad/s, not the offset 10:" in err
+    assert "identify: warning: the speed stayed near -1.98 rad/s, not the offset -10:" in err
     assert "# WARNING: the speed stayed near" in (out / "snippet.yaml").read_text()
+
+
+REAL = ROOT / "config/scenarios/real"
+
+
+@pytest.mark.parametrize("ts", [0.02, 0.001])
+@pytest.mark.parametrize(
+    "name", ["lesson", "coulomb-15", "cogging-5", "resonance-5hz", "torque-lag-3ms"]
+)
+def test_on_real_motors_the_fit_says_what_the_model_lacks(name: str, ts: float) -> None:
+    """The robustness suite's motors (tools/robustness.py's, at 20 and 1 ms): Coulomb
+    friction measured where it is (15 % of the limit: 0.75 torque units) and nowhere else,
+    cogging at its 12 cycles per revolution, the 5 Hz resonance near 5 Hz, the torque
+    loop's 3 ms lag at 20 ms (at 1 ms it is three samples: the delay the fit takes); on
+    the lesson's motor none of it."""
+    path = ROOT / "config/scenarios/lesson.yaml" if name == "lesson" else REAL / f"{name}.yaml"
+    scenario = at(load_scenario(path), ts)
+    drive = config_at(ts)
+    options = Options()
+    outcome = run_sim(first_segment(scenario), drive, options)
+    report = analyse(outcome, drive, steps_for(drive, options, scenario))
+    found = report.lacks
+    said = [w for w in report.warnings if w.startswith("the fit's errors")]
+    assert len(said) == sum(x is not None for x in found)  # (one line each)
+    if name == "coulomb-15":
+        assert report.coulomb is Coulomb.PRESENT
+        assert report.found.best.coulomb_torque == pytest.approx(0.75, rel=0.03)
+    else:
+        assert report.coulomb in (Coulomb.NONE, Coulomb.NOT_JUDGED)
+    assert (found.harmonic is not None) is (name == "cogging-5")
+    if found.harmonic is not None:
+        assert found.harmonic.cycles_per_rev == 12
+    assert (found.resonance is not None) is (name == "resonance-5hz")
+    if found.resonance is not None:
+        assert 3.5 <= found.resonance.frequency_hz <= 7.0
+    assert (found.lag is not None) is (name == "torque-lag-3ms" and ts == 0.02)
+
+
+def test_delays_the_data_do_not_tell_apart_are_a_doubt() -> None:
+    """Spreads within 20 % of each other: the data chose the delay by chance."""
+    from drivectl.core.excitation import Excitation
+    from drivectl.core.identify import Fit, Identification, Ratios
+    from drivectl.identify import doubts
+
+    drive = load_config(ROOT / "config/drive.yaml").axes[0]
+    exc = Excitation(settings(drive, Options()))
+    exc.velocity[:] = exc.settings.speed_offset_rad_s * np.where(
+        np.arange(len(exc.velocity)) < exc.settings.first_half, 1.0, -1.0
+    )
+    exc.torque[:] = 0.5
+
+    def fits(spreads: tuple[float, ...]) -> Identification:
+        made = tuple(Fit(n, 0.9, 0.5, 0.0, (0.0, 0.0, 0.0), s, 200) for n, s in enumerate(spreads))
+        return Identification(made[0], made, Ratios(1.0, 1.0, 0.0), 0.02)
+
+    def said(spreads: tuple[float, ...]) -> bool:
+        return any("not told apart" in d for d in doubts(exc, fits(spreads), 5.0))
+
+    assert said((0.010, 0.0115, 0.02, 0.03))
+    assert not said((0.010, 0.0125, 0.02, 0.03))
+    assert not doubts(exc, fits((0.010, 0.0125, 0.02, 0.03)), 5.0)  # (the speed held)

@@ -1,6 +1,7 @@
 """drivectl identify on every shipped scenario's first motor, in the simulator: the fit's
 worst errors over several seeds, and the tracking of a config with the suggested keys
-against the shipped config (mean RMS over four seeds). Prints a Markdown table.
+against the shipped config (the median RMS over eight seeds: at 1 ms a rare transient of
+rls's, in either config, makes a mean of a few seeds chance). Prints a Markdown table.
 
     .venv/bin/python tools/identify_scenarios.py [--seeds 10]
 """
@@ -82,7 +83,7 @@ def with_suggestion(drive: DriveConfig, scenario: Scenario) -> DriveConfig:
 
 def tracking(scenario: Scenario, drive: DriveConfig, seeds: list[int]) -> float:
     return float(
-        np.mean([simulate(scenario, drive, seed=s).summary["rms_tracking_error"] for s in seeds])
+        np.median([simulate(scenario, drive, seed=s).summary["rms_tracking_error"] for s in seeds])
     )
 
 
@@ -116,7 +117,7 @@ def main() -> None:
             d_text = f"{e[2]:.1f} %" if true[2] != 0.0 else "(d = 0)"
             name = Path(path).stem + (f" {sc.axis}" if sc.axis else "")
             if sc.axis is None:
-                seeds = [sc.seed, 101, 102, 103]
+                seeds = [sc.seed, *range(101, 108)]
                 ours = with_suggestion(drive, sc)
                 start = sc.initial_estimate  # (wrong-initial's: outside what identify found)
                 mine = sc

@@ -6,6 +6,10 @@
   95 % interval, widened by a factor; load/J: the measured load times that factor plus a
   share of the torque limit either way) mapped to (a, b, d) at the sample time: the box the
   projection keeps the estimates in while the motor's payload, wear and load change;
+- with Coulomb friction fitted (the run went both ways): the estimator's d is the load
+  and the friction against the motion together, d + c sign(y), so the box holds the
+  load/J widened by Fc/J, rls's initial spread of d is at least |c|, and the steps'
+  commands are those of the direction of each;
 - ``control.input_delay_samples``: the delay the data chose;
 - ``estimator.dead_zone``: the noise prior, twice the one-step prediction error's spread
   (rls learns the noise online from there; the dead zone sits just above the noise);
@@ -74,7 +78,9 @@ def ranges(
     rel_b = hb / abs(best.b) if best.b else 1.0
     k_lo = kt * max(1.0 - rel_b, 1e-3) / factor
     k_hi = kt * (1.0 + rel_b) * factor
-    load = abs(ratios.load_per_inertia_rad_s2) * factor + load_share * kt * torque_limit
+    coulomb = ratios.coulomb_per_inertia_rad_s2
+    load = abs(ratios.load_per_inertia_rad_s2) + (abs(coulomb) if math.isfinite(coulomb) else 0.0)
+    load = load * factor + load_share * kt * torque_limit
     return Ranges((f_lo, f_hi), (k_lo, k_hi), (-load, load))
 
 
@@ -113,22 +119,24 @@ def fastest_time_constant(
     torque_limit: float,
     steps: Sequence[Step],
     headroom: float = HEADROOM,
+    coulomb: float = 0.0,
 ) -> float | None:
     """The smallest reference-model time constant whose certainty-equivalent command stays
     within ``headroom`` of the torque limit on every step: the law's first command of a step
     from w0 by D is ((1 - a) w0 - d + (1 - a_m) D) / b, and it shrinks from there while the
     model is faster than the motor (the steady command at the step's end is checked on its
-    own).  None: some step's end speed needs more than that torque to hold."""
-    a, b, d = theta
+    own; ``coulomb``: the fit's c, d + c sign(w) where the motor turns).  None: some step's
+    end speed needs more than that torque to hold."""
+    a, b, d0 = theta
     if not steps:
         return None
     room = headroom * torque_limit * b
     share = 1.0  # 1 - a_m: the model's share of the step per sample
     for w0, w1 in steps:
-        hold = (1.0 - a) * w1 - d
+        hold = (1.0 - a) * w1 - d0 - coulomb * _sign(w1)
         if abs(hold) > room:
             return None
-        lean = (1.0 - a) * w0 - d
+        lean = (1.0 - a) * w0 - d0 - coulomb * _sign(w0)
         jump = w1 - w0
         free = room - lean if jump > 0.0 else room + lean
         share = min(share, free / abs(jump))
@@ -151,7 +159,9 @@ def suggest(
     r = ranges(found, torque_limit, factor)
     box = bounds(r, ts)
     theta = DiscretePlant(best.a, best.b, best.d)
-    spread = DiscretePlant(*(max(h, 1e-12) for h in best.half_width_95))
+    c = best.c if math.isfinite(best.c) else 0.0
+    ha, hb, hd = best.half_width_95
+    spread = DiscretePlant(max(ha, 1e-12), max(hb, 1e-12), max(hd, abs(c), 1e-12))
     return Suggestion(
         box.project(*theta),
         spread,
@@ -159,7 +169,11 @@ def suggest(
         r,
         best.delay_samples,
         NOISE_FACTOR * best.residual_std,
-        fastest_time_constant(theta, ts, torque_limit, steps, headroom),
+        fastest_time_constant(theta, ts, torque_limit, steps, headroom, c),
         tuple(steps),
         ts,
     )
+
+
+def _sign(w: float) -> float:
+    return 1.0 if w > 0.0 else -1.0 if w < 0.0 else 0.0

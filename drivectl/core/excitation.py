@@ -12,6 +12,12 @@ stays well under ``safety.max_speed`` whatever the motor; the supervisor's own s
 last line).  The first ``settle_samples`` only hold the offset; after the last excited
 sample the experiment is ``finished`` (the controller then stops the axis by its ramp).
 
+With ``directions`` 2 the second half of the excitation runs at minus the offset, after
+its own settling (twice as long: the speed crosses zero): a friction that changes sign
+with the speed (Coulomb's) is then told apart from a load that does not.  The record
+leaves out the settling between the halves, and blanks the first samples after it (no
+regression pairs a sample before the reversal with one after).
+
 ``sent`` records what the controller sent: the fit regresses on the commands the drive
 got, whatever chose them.  Values in, values out; the time is the sample index.
 """
@@ -40,6 +46,7 @@ class ExcitationSettings:
     gains: PiGains  # the offset's PI
     sample_time_s: float
     seed: int
+    directions: int = 1  # 2: the second half of the excitation at minus the offset
 
     def __post_init__(self) -> None:
         if not 0.0 < self.amplitude <= self.torque_limit:
@@ -51,11 +58,23 @@ class ExcitationSettings:
             raise ValueError("hold >= 1, excitation >= 10 and settle >= 0 samples")
         if not self.guard_rad_s > 0.0:
             raise ValueError(f"speed guard must be > 0, got {self.guard_rad_s!r}")
+        if self.directions not in (1, 2):
+            raise ValueError(f"directions must be 1 or 2, got {self.directions!r}")
+
+    @property
+    def reversal_samples(self) -> int:
+        """The settling between the halves (none with one direction)."""
+        return 2 * self.settle_samples if self.directions == 2 else 0
+
+    @property
+    def first_half(self) -> int:
+        """Excited samples at +offset (all of them with one direction)."""
+        return self.excite_samples // 2 if self.directions == 2 else self.excite_samples
 
     @property
     def samples(self) -> int:
-        """The experiment's length: settling and excitation."""
-        return self.settle_samples + self.excite_samples
+        """The experiment's length: settling, excitation and the reversal's settling."""
+        return self.settle_samples + self.excite_samples + self.reversal_samples
 
 
 RUNNING = (State.ADAPTIVE, State.FALLBACK)
@@ -74,6 +93,8 @@ class Excitation:
         "_limit",
         "_offset",
         "_pi",
+        "_reversal",
+        "_reverse_at",
         "_settle",
         "guarded",
         "lost",
@@ -96,6 +117,8 @@ class Excitation:
         self._limit = s.torque_limit
         self._settle = s.settle_samples
         self._end = s.samples
+        self._reverse_at = s.settle_samples + s.first_half  # k: from here minus the offset
+        self._reversal = s.reversal_samples
         # the excited samples as the controller saw them (nan: none came)
         self.velocity = np.full(s.excite_samples, math.nan)
         self.torque = np.full(s.excite_samples, math.nan)
@@ -112,13 +135,26 @@ class Excitation:
         """Past its last sample, or stopped by the supervisor: nothing more to send."""
         return self._done
 
+    def _index(self, k: int) -> int:
+        """Sample k's place in the excitation's record (out of range: not excited)."""
+        if k < self._reverse_at:
+            return k - self._settle
+        if k < self._reverse_at + self._reversal:
+            return -1  # the reversal's settling
+        return k - self._settle - self._reversal
+
+    def offset(self, k: int) -> float:
+        """The speed the PI holds at sample k."""
+        return self._offset if k < self._reverse_at else -self._offset
+
     def command(self, k: int, y: float) -> float:
         """The command for sample k (since the loop started) at the measured speed y[k]."""
-        u = self._pi.command(self._offset, y)
-        j = k - self._settle
+        offset = self.offset(k)
+        u = self._pi.command(offset, y)
+        j = self._index(k)
         if 0 <= j < len(self._levels):
             level = float(self._levels[j])
-            error = y - self._offset
+            error = y - offset
             if (error > self._guard and level > 0.0) or (error < -self._guard and level < 0.0):
                 level = -level
                 self.guarded += 1
@@ -136,9 +172,11 @@ class Excitation:
             self._done = True
         if k + 1 >= self._end:
             self._done = True  # (the controller's ramp follows)
-        j = k - self._settle
+        j = self._index(k)
         if not 0 <= j < len(self.torque) or state not in RUNNING or self.stopped_in is not None:
             return
+        if self._reversal and j == self._reverse_at - self._settle:
+            self._blank_until = j + MAX_DELAY_SAMPLES  # (the first after the reversal)
         if lost:
             # the regressions across the gap (any delay the fit tries) pair the wrong samples
             self.lost += lost

@@ -87,3 +87,23 @@ def test_bad_settings_are_refused() -> None:
 
 def _fields() -> dict[str, object]:
     return {f: getattr(SETTINGS, f) for f in SETTINGS.__dataclass_fields__}
+
+
+def test_two_directions_reverse_the_offset_after_half_and_record_neither_settling() -> None:
+    """The second half at minus the offset, after twice the settling (not recorded), and
+    the first samples after the reversal blanked like a gap."""
+    both = ExcitationSettings(**{**_fields(), "directions": 2})
+    assert (both.first_half, both.reversal_samples, both.samples) == (50, 40, 160)
+    exc = Excitation(both)
+    assert [exc.offset(k) for k in (0, 69, 70, 109, 110, 159)] == [10, 10, -10, -10, -10, -10]
+    # the PRBS's level stays off while the speed crosses zero, and comes back after it
+    assert [exc.command(k, -10.0) for k in range(70, 110)] == [0.0] * 40
+    assert set(exc.command(k, -10.0) for k in range(110, 160)) == {-1.0, 1.0}
+    for k in range(160):
+        exc.sent(k, 10.0 if k < 70 else -10.0, float(k), State.ADAPTIVE, 0)
+    assert exc.complete and exc.finished
+    assert exc.torque[49] == 69.0 and exc.torque[50] == 110.0  # (the settling left out)
+    assert list(np.flatnonzero(np.isnan(exc.velocity))) == [50, 51, 52, 53]
+    assert np.all(exc.velocity[54:] == -10.0)
+    with pytest.raises(ValueError, match="directions"):
+        ExcitationSettings(**{**_fields(), "directions": 3})

@@ -98,3 +98,42 @@ def test_prbs_is_seeded_and_held() -> None:
     assert set(np.unique(s)) <= {-1.0, 1.0} and len(s) == 100
     assert np.array_equal(s, prbs(100, 5, 3))
     assert all(len(set(s[i : i + 5])) == 1 for i in range(0, 100, 5))
+
+
+def coulomb_run(
+    fc: float, seconds: float = 5.0, seed: int = 3, directions: int = 2
+) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float]]:
+    """The lesson's motor with Coulomb friction ``fc`` (command units) under PRBS on an
+    offset torque of each sign in turn (half the run each): exact ZOH away from zero."""
+    a, b, d = discretize(*MOTORS["lesson"], TS)
+    n = round(seconds / TS)
+    rng = np.random.default_rng(seed)
+    sign = np.where(np.arange(n) < n // 2, 1.0, -1.0 if directions == 2 else 1.0)
+    u = sign * (0.8 + fc) + 0.4 * prbs(n, 5, seed)
+    y = np.zeros(n)
+    y[0] = 8.0
+    for k in range(n - 1):
+        friction = fc * math.copysign(1.0, y[k]) if y[k] else 0.0
+        y[k + 1] = a * y[k] + b * (u[k] - friction) + d + 0.001 * rng.standard_normal()
+    return y + 0.005 * rng.standard_normal(n), u, (a, b, d)
+
+
+def test_coulomb_friction_is_told_apart_from_the_load_when_the_run_goes_both_ways() -> None:
+    y, u, (_, b, d) = coulomb_run(0.3)
+    found = identify(y, u, TS)
+    best = found.best
+    assert best.coulomb_torque == pytest.approx(0.3, rel=0.02)
+    assert abs(best.coulomb_torque - 0.3) <= abs(best.c_half_width_95 / best.b) * 1.5
+    assert best.d == pytest.approx(d, rel=0.05)  # the load alone
+    assert best.b == pytest.approx(b, rel=0.02)
+    inertia, _, kt, _ = MOTORS["lesson"]
+    assert found.ratios.coulomb_per_inertia_rad_s2 == pytest.approx(0.3 * kt / inertia, rel=0.03)
+    # one way only: no Coulomb term (it is the load's), the load carries it
+    y1, u1, _ = coulomb_run(0.3, directions=1)
+    one = identify(y1, u1, TS).best
+    assert math.isnan(one.c) and math.isnan(one.coulomb_torque)
+    assert one.d == pytest.approx(d - b * 0.3, rel=0.05)
+    # none there: the term is fitted and near zero
+    y0, u0, _ = coulomb_run(0.0)
+    zero = identify(y0, u0, TS).best
+    assert abs(zero.c) < zero.c_half_width_95 * 2.0
