@@ -53,7 +53,8 @@ def make_estimator(cfg: EstimatorConfig, sample_time_s: float) -> Estimator:
 
 def block_spread(initial: DiscretePlant, spread: DiscretePlant, m: int) -> DiscretePlant:
     """The spread of the block model's (A, B, D) from that of (a, b, d): each one's largest
-    change when a, b or d moves by its own spread (a change of a moves all three)."""
+    change when a, b or d moves by its own spread (a change of a moves all three), and at
+    least a relative 1e-12 (a spread below the float resolution of a^m moves nothing)."""
     a, b, d = initial
     base = to_block(initial, m)
     moved = (
@@ -61,7 +62,15 @@ def block_spread(initial: DiscretePlant, spread: DiscretePlant, m: int) -> Discr
         to_block(DiscretePlant(a, b + spread.b, d), m),
         to_block(DiscretePlant(a, b, d + spread.d), m),
     )
-    return DiscretePlant(*(max(abs(t[c] - base[c]) for t in moved) for c in range(3)))
+    return DiscretePlant(
+        *(
+            max(max(abs(t[c] - base[c]) for t in moved), SPREAD_FLOOR * max(abs(base[c]), 1.0))
+            for c in range(3)
+        )
+    )
+
+
+SPREAD_FLOOR = 1e-12  # relative: the least spread of a block estimate
 
 
 def _rls(
@@ -96,6 +105,7 @@ def loop_settings(drive: DriveConfig) -> LoopSettings:
         input_delay_samples=drive.control.input_delay_samples,
         max_command_step=math.inf if rate is None else rate * drive.sample_time_s,
         rest_speed=drive.estimator.rest_speed,
+        coulomb=drive.control.coulomb_friction,
     )
 
 

@@ -254,7 +254,14 @@ def analyse(outcome: Outcome, drive: DriveConfig, steps: tuple[Step, ...]) -> Re
     found = identify(exc.velocity, exc.torque, ts)
     missing = lacks(found.best, exc.velocity, exc.torque, ts)
     verdict = coulomb(found.best, missing)
-    suggestion = suggest(found, drive.control.torque_limit, steps)
+    present = verdict is Coulomb.PRESENT
+    suggestion = suggest(
+        found,
+        drive.control.torque_limit,
+        steps,
+        compensate=present,
+        noise_seen=not missing.not_noise,
+    )
     warnings = doubts(exc, found, drive.control.torque_limit) + lacking(missing, verdict)
     partial = outcome.stopped is not None
     return Report(found, suggestion, found.best.samples, partial, warnings, missing, verdict)
@@ -288,6 +295,12 @@ def lacking(found: Lacks, verdict: Coulomb) -> tuple[str, ...]:
             f"({g.spread_rad_s:.4g} -> {g.spread_second_order_rad_s:.4g} rad/s with them): a "
             "lag the input delays 0..3 do not explain (a torque loop's lag or filter, a "
             "dead time of part of a sample)"
+        )
+    if found.kurtosis is not None:
+        out.append(
+            f"the fit's errors come in bursts (kurtosis {found.kurtosis:.3g}, noise alone "
+            "about 3): impacts or slips the model lacks (backlash, a loose coupling, a "
+            "slipping belt); the model takes them for noise"
         )
     return tuple(out)
 

@@ -123,10 +123,16 @@ def snippet_text(report: Report, source: str, axis: str | None, time_constant_s:
             f"fastest it follows on the steps {_steps(s.steps)} is {s.time_constant_s:.4g} s "
             f"{spare}"
         )
+    noise = (
+        f"  # dead_zone: yours: the prediction error's spread {f.residual_std:.4g} rad/s is "
+        "more than noise (the warnings), no noise prior"
+        if s.dead_zone_rad_s is None
+        else f"  dead_zone: {s.dead_zone_rad_s:.4g}   # rad/s: the noise prior, {NOISE_FACTOR:g} x "
+        f"the prediction error's spread {f.residual_std:.4g}"
+    )
     out += [
         "estimator:",
-        f"  dead_zone: {s.dead_zone_rad_s:.4g}   # rad/s: the noise prior, {NOISE_FACTOR:g} x the "
-        f"prediction error's spread {f.residual_std:.4g}",
+        noise,
         f"  initial: {{a: {s.initial.a:.8g}, b: {s.initial.b:.8g}, d: {s.initial.d:.8g}}}",
         f"  initial_spread: {{a: {s.initial_spread.a:.3g}, b: {s.initial_spread.b:.3g}, "
         f"d: {s.initial_spread.d:.3g}}}   # the fit's 95 % half-widths (kind rls)"
@@ -145,6 +151,11 @@ def snippet_text(report: Report, source: str, axis: str | None, time_constant_s:
         "control:",
         f"  input_delay_samples: {s.input_delay_samples}   # chosen by the data (0..3 tried)",
     ]
+    if s.coulomb_friction:
+        out.append(
+            f"  coulomb_friction: {s.coulomb_friction:.4g}   # command units: the fit's Coulomb "
+            "friction; the law adds it against the motion it asks for"
+        )
     return "\n".join(out) + "\n"
 
 

@@ -27,6 +27,11 @@ DRIVE = DRIVE_ABD.read_text()
 LESSON = (ROOT / "config/scenarios/lesson.yaml").read_text()
 
 DRIVE_CASES = [
+    (
+        "  input_delay_samples: 0 ",
+        "  input_delay_samples: 0\n  coulomb_friction: 5.0\n ",
+        "control.coulomb_friction: expected a number in [0, 5), got 5.0",
+    ),
     ("gain: 0.55 ", "gain: 2.5 ", "estimator.gain: expected a number in (0, 2), got 2.5"),
     ("gain: 0.55 ", "gain: 0 ", "estimator.gain: expected a number in (0, 2), got 0"),
     (
@@ -527,6 +532,9 @@ def test_the_block_models_spread_follows_the_motor() -> None:
     b_moved = to_block(DiscretePlant(theta.a, theta.b + spread.b, theta.d), 6)
     assert six.b >= abs(b_moved.b - base.b) > 5 * spread.b  # a block holds about 6 samples
     assert all(s > 0.0 for s in six)
+    # a spread of a below the float resolution of a^6 (identify's floor, 1e-12) moves
+    # nothing: the block's spread stays positive, rls's covariance with it
+    assert all(s > 0.0 for s in block_spread(theta, DiscretePlant(1e-12, 1e-4, 1e-5), 6))
 
 
 def test_every_key_of_a_real_motor_reaches_the_scenario(tmp_path: Path) -> None:

@@ -355,14 +355,17 @@ REAL = ROOT / "config/scenarios/real"
 
 @pytest.mark.parametrize("ts", [0.02, 0.001])
 @pytest.mark.parametrize(
-    "name", ["lesson", "coulomb-15", "cogging-5", "resonance-5hz", "torque-lag-3ms"]
+    "name",
+    ["lesson", "coulomb-15", "cogging-5", "resonance-5hz", "torque-lag-3ms", "backlash-2deg"],
 )
 def test_on_real_motors_the_fit_says_what_the_model_lacks(name: str, ts: float) -> None:
     """The robustness suite's motors (tools/robustness.py's, at 20 and 1 ms): Coulomb
     friction measured where it is (15 % of the limit: 0.75 torque units) and nowhere else,
     cogging at its 12 cycles per revolution, the 5 Hz resonance near 5 Hz, the torque
-    loop's 3 ms lag at 20 ms (at 1 ms it is three samples: the delay the fit takes); on
-    the lesson's motor none of it."""
+    loop's 3 ms lag at 20 ms (at 1 ms it is three samples: the delay the fit takes), 2
+    degrees of backlash's impacts at 1 ms (at 20 ms a sample averages them out); on the
+    lesson's motor none of it. Where the errors are more than noise the snippet leaves
+    the dead zone (a noise prior) to the config."""
     path = ROOT / "config/scenarios/lesson.yaml" if name == "lesson" else REAL / f"{name}.yaml"
     scenario = at(load_scenario(path), ts)
     drive = config_at(ts)
@@ -384,6 +387,8 @@ def test_on_real_motors_the_fit_says_what_the_model_lacks(name: str, ts: float) 
     if found.resonance is not None:
         assert 3.5 <= found.resonance.frequency_hz <= 7.0
     assert (found.lag is not None) is (name == "torque-lag-3ms" and ts == 0.02)
+    assert (found.kurtosis is not None) is (name == "backlash-2deg" and ts == 0.001)
+    assert (report.suggestion.dead_zone_rad_s is None) is found.not_noise
 
 
 def test_delays_the_data_do_not_tell_apart_are_a_doubt() -> None:

@@ -65,3 +65,18 @@ def test_unmodelled_dynamics_end_in_the_fallback_not_in_a_runaway(ts: float) -> 
     # at 1 ms: README, "Real motors")
     assert row.runaway_at_zero <= 2.2, row.line()
     assert row.vs_pi <= 1.7, row.line()
+
+
+@pytest.mark.parametrize("ts", [0.02, 0.001])
+def test_commissioned_the_reversing_friction_is_within_4_times_the_ideal_plant(ts: float) -> None:
+    """After drivectl identify (--commission: the snippet's keys, control.coulomb_friction
+    among them), the reversing reference on 15 % Coulomb friction with stiction: within 4x
+    the ideal plant (measured 3.5x at 20 ms, 0.83x at 1 ms; drive.yaml's nominal motor:
+    13.3x, 1.2x), and the compensation is what buys it (the same snippet without it: 2.85
+    against 0.056 rad/s at 20 ms, in FALLBACK 79 % of the run; 0.103 against 0.032 at 1 ms)."""
+    path = REAL / "coulomb-15-reversing.yaml"
+    on = robustness.case(path, ts, GAINS[ts], commission=True)
+    off = robustness.case(path, ts, GAINS[ts], "coulomb", commission=True)
+    assert on.vs_ideal <= 4.0, on.line()
+    assert on.rms * 2.0 < off.rms, (on.line(), off.line())
+    assert on.shares["ADAPTIVE"] == 1.0, on.line()

@@ -63,7 +63,8 @@ def truth(scenario: Scenario) -> tuple[float, float, float]:
 
 
 def with_suggestion(drive: DriveConfig, scenario: Scenario) -> DriveConfig:
-    """The config with identify's estimator keys and delay (its reference model kept)."""
+    """The config with identify's estimator keys, delay and Coulomb friction (its reference
+    model kept); also tools/robustness.py's --commission."""
     options = Options()
     s = analyse(
         run_sim(first_segment(scenario), drive, options), drive, steps_for(drive, options, scenario)
@@ -75,9 +76,13 @@ def with_suggestion(drive: DriveConfig, scenario: Scenario) -> DriveConfig:
         initial_spread=s.initial_spread,
         bounds=s.bounds,
         physical=None,
-        dead_zone=s.dead_zone_rad_s,
+        dead_zone=drive.estimator.dead_zone if s.dead_zone_rad_s is None else s.dead_zone_rad_s,
     )
-    control = dataclasses.replace(drive.control, input_delay_samples=s.input_delay_samples)
+    control = dataclasses.replace(
+        drive.control,
+        input_delay_samples=s.input_delay_samples,
+        coulomb_friction=s.coulomb_friction,
+    )
     return dataclasses.replace(drive, estimator=est, control=control)
 
 

@@ -1,7 +1,8 @@
 """The robustness suite: the adaptive loop on motors that are not the lesson's model.
 
     .venv/bin/python tools/robustness.py [--sample-times 0.02,0.01,0.001] [--jobs 2]
-                                         [--ablate MEASURE] [--markdown] [SCENARIO ...]
+                                         [--commission] [--ablate MEASURE] [--markdown]
+                                         [SCENARIO ...]
 
 Every scenario of ``config/scenarios/real/`` (friction and stiction, a two-mass resonance,
 backlash, a torque lag, cogging, unmodelled dynamics, a dead time) runs through the
@@ -32,8 +33,12 @@ ideal and fixed-PI runs keep the config as it is): ``rest-gate`` (the estimator 
 at rest too: ``estimator.rest_speed`` 0), ``tracking`` (no tracking and no-response
 monitors: ``safety.tracking_sigmas`` infinite), ``trust-excitation`` (trust and the
 fallback PI's model on small residuals alone: ``safety.excitation_level`` 0), ``falls``
-(no limit on repeated falls: ``safety.max_falls`` a million).  ``--markdown`` prints the
-table as the README has it.
+(no limit on repeated falls: ``safety.max_falls`` a million), ``coulomb`` (no Coulomb
+friction compensation: ``control.coulomb_friction`` 0).  ``--commission`` runs the adaptive
+loop as a user would after ``drivectl identify`` on the scenario's first motor: the config
+with the snippet's keys (estimator, delay, Coulomb friction) instead of drive.yaml's motor
+(the ideal and fixed-PI runs as ever).  ``--markdown`` prints the table as the README has
+it.
 """
 
 from __future__ import annotations
@@ -64,6 +69,9 @@ from drivectl.core.fallback import gains_from_model  # noqa: E402
 from drivectl.core.supervisor import State  # noqa: E402
 from drivectl.core.zoh import discretize  # noqa: E402
 from drivectl.sim import simulate  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "tools"))
+from identify_scenarios import with_suggestion  # noqa: E402
 
 REAL = ROOT / "config/scenarios/real"
 LESSON = ROOT / "config/scenarios/lesson.yaml"
@@ -113,6 +121,9 @@ def ablated(drive: DriveConfig, measure: str | None) -> DriveConfig:
     """The config with one robustness measure taken out (module doc), or as it is."""
     if measure is None:
         return drive
+    if measure == "coulomb":
+        control = dataclasses.replace(drive.control, coulomb_friction=0.0)
+        return dataclasses.replace(drive, control=control)
     if measure == "rest-gate":
         estimator = dataclasses.replace(drive.estimator, rest_speed_rad_s=0.0)
         return dataclasses.replace(drive, estimator=estimator)
@@ -125,7 +136,7 @@ def ablated(drive: DriveConfig, measure: str | None) -> DriveConfig:
     return dataclasses.replace(drive, service=dataclasses.replace(drive.service, safety=safety))
 
 
-ABLATIONS = ("rest-gate", "tracking", "trust-excitation", "falls")
+ABLATIONS = ("rest-gate", "tracking", "trust-excitation", "falls", "coulomb")
 
 
 def rms_error(columns: dict[str, np.ndarray], settle_s: float) -> float:
@@ -220,12 +231,17 @@ class Row:
 
 
 def case(
-    path: Path, sample_time_s: float, gains: tuple[float, float], measure: str | None = None
+    path: Path,
+    sample_time_s: float,
+    gains: tuple[float, float],
+    measure: str | None = None,
+    commission: bool = False,
 ) -> Row:
     scenario = at(load_scenario(path), sample_time_s)
     drive = config_at(sample_time_s)
     settle = scenario.settle_time_s
-    run = simulate(scenario, ablated(drive, measure)).columns
+    mine = with_suggestion(drive, scenario) if commission else drive
+    run = simulate(scenario, ablated(mine, measure)).columns
     base = simulate(ideal(scenario), drive).columns
     pi = simulate(scenario, fixed_pi(drive, *gains)).columns
     state = run["state"]
@@ -283,10 +299,15 @@ def main() -> int:
     parser.add_argument("--sample-times", default=",".join(str(t) for t in SAMPLE_TIMES))
     parser.add_argument("--ablate", choices=ABLATIONS, help="take one measure out (doc)")
     parser.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
+    parser.add_argument(
+        "--commission", action="store_true", help="the config from identify's snippet (doc)"
+    )
     parser.add_argument("--markdown", action="store_true", help="print the README's table")
     args = parser.parse_args()
     paths = args.scenarios or sorted(REAL.glob("*.yaml"))
     times = [float(x) for x in args.sample_times.split(",")]
+    if args.commission:
+        print("# commissioned: each motor's config from drivectl identify's snippet", flush=True)
     if args.ablate:
         print(f"# without {args.ablate}", flush=True)
     rows = []
@@ -297,7 +318,10 @@ def main() -> int:
                 f"# Ts {ts * 1e3:g} ms: fixed PI kp {gains[0]:.4g}, ki {gains[1]:.4g} /s",
                 flush=True,
             )
-            for row in pool.map(case, paths, repeat(ts), repeat(gains), repeat(args.ablate)):
+            runs = pool.map(
+                case, paths, repeat(ts), repeat(gains), repeat(args.ablate), repeat(args.commission)
+            )
+            for row in runs:
                 rows.append(row)
                 print(row.line(), flush=True)
     worst = max(rows, key=lambda r: r.vs_pi)

@@ -286,12 +286,20 @@ def _bounds(node: Node, sample_time_s: float) -> tuple[ParameterBox, PhysicalRan
 
 
 def _control(node: Node) -> ControlConfig:
-    node.keys(required=("torque_limit", "input_delay_samples"), optional=("torque_rate_limit",))
+    node.keys(
+        required=("torque_limit", "input_delay_samples"),
+        optional=("torque_rate_limit", "coulomb_friction"),
+    )
     rate = node.get("torque_rate_limit")
+    limit = node["torque_limit"].number(gt=0.0)
+    coulomb = (
+        node["coulomb_friction"].number(ge=0.0, lt=limit) if "coulomb_friction" in node else 0.0
+    )
     return ControlConfig(
-        torque_limit=node["torque_limit"].number(gt=0.0),
+        torque_limit=limit,
         input_delay_samples=node["input_delay_samples"].integer(ge=0, le=16),
         torque_rate_limit_per_s=None if rate is None or rate.value is None else rate.number(gt=0.0),
+        coulomb_friction=coulomb,
     )
 
 

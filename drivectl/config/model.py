@@ -107,6 +107,7 @@ class ControlConfig:
     torque_limit: float
     input_delay_samples: int
     torque_rate_limit_per_s: float | None
+    coulomb_friction: float = 0.0  # command units (identify's -c/b); 0: not compensated
 
 
 DEFAULT_AXIS_NAME = "axis"  # a single-axis file's axis, unless it says ``name:``

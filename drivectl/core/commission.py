@@ -10,9 +10,13 @@
   and the friction against the motion together, d + c sign(y), so the box holds the
   load/J widened by Fc/J, rls's initial spread of d is at least |c|, and the steps'
   commands are those of the direction of each;
+- ``control.coulomb_friction``: the fitted Coulomb friction in command units, where it
+  is judged present (the law adds it against the motion it asks for);
 - ``control.input_delay_samples``: the delay the data chose;
 - ``estimator.dead_zone``: the noise prior, twice the one-step prediction error's spread
-  (rls learns the noise online from there; the dead zone sits just above the noise);
+  (rls learns the noise online from there; the dead zone sits just above the noise), not
+  where the errors show more than noise (a resonance, a lag, bursts: their spread is the
+  misfit's, and a dead zone of it blinds the supervisor's monitors, which scale with it);
 - ``reference_model.time_constant``: the fastest the torque limit can follow on the speed
   steps asked for, the first command of every step within ``headroom`` of the limit (the
   rest left for the estimates' error and the load's changes); None when the limit cannot
@@ -51,10 +55,11 @@ class Suggestion(NamedTuple):
     bounds: ParameterBox
     ranges: Ranges
     input_delay_samples: int
-    dead_zone_rad_s: float
+    dead_zone_rad_s: float | None  # None: the errors are more than noise, no prior from them
     time_constant_s: float | None  # None: the torque limit cannot hold the top speed
     steps: tuple[Step, ...]
     sample_time_s: float
+    coulomb_friction: float = 0.0  # control.coulomb_friction, command units (0: none)
 
 
 def ranges(
@@ -73,7 +78,9 @@ def ranges(
         return max(0.0, -math.log(a) / ts) if a > 0.0 else math.inf
 
     f_lo = friction(best.a + ha) / factor
-    f_hi = friction(max(best.a - ha, 1e-12)) * factor
+    # (a fit at a >= 1 within its interval, no friction seen: up to the interval's width in
+    # B/J, as a box of no width in a holds no motor's change)
+    f_hi = max(friction(max(best.a - ha, 1e-12)), ha / ts) * factor
     kt = ratios.torque_constant_per_inertia
     rel_b = hb / abs(best.b) if best.b else 1.0
     k_lo = kt * max(1.0 - rel_b, 1e-3) / factor
@@ -153,7 +160,12 @@ def suggest(
     steps: Sequence[Step],
     factor: float = RATIO_FACTOR,
     headroom: float = HEADROOM,
+    compensate: bool = False,
+    noise_seen: bool = True,
 ) -> Suggestion:
+    """``compensate``: the fit's Coulomb friction is judged present (``core.diagnose``):
+    suggest that the law compensate it; ``noise_seen`` False: the fit's errors are more
+    than noise (``Lacks.not_noise``), no dead zone from their spread."""
     best = found.best
     ts = found.sample_time_s
     r = ranges(found, torque_limit, factor)
@@ -168,10 +180,11 @@ def suggest(
         box,
         r,
         best.delay_samples,
-        NOISE_FACTOR * best.residual_std,
+        NOISE_FACTOR * best.residual_std if noise_seen else None,
         fastest_time_constant(theta, ts, torque_limit, steps, headroom, c),
         tuple(steps),
         ts,
+        best.coulomb_torque if compensate else 0.0,
     )
 
 

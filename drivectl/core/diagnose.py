@@ -12,7 +12,10 @@ when the motor is the model.  Three things real mechanisms add show up in them:
   would give there);
 - a lag or dynamics the input delays 0..3 do not explain (a torque loop's lag, a filter,
   an unmodelled mode): the errors still depend on the speed and torque one sample
-  further back (a second-order regression of them explains a part noise cannot).
+  further back (a second-order regression of them explains a part noise cannot);
+- impacts or slips (backlash, a loose coupling, a slipping belt): the errors come in
+  bursts, their kurtosis far above the 3 of Gaussian noise (an encoder's quantization
+  brings it down, not up).
 
 Each test is a ratio to what noise of the errors' own spread would give, with a threshold
 noise alone reaches less than once in ten thousand runs (the spectral peak: 12 times the
@@ -42,6 +45,7 @@ HARMONIC_Z2 = 30.0  # |projection|^2 over its noise expectation: chance exp(-30)
 LAG_Z2 = 10.0  # the second-order regression's F statistic (2 terms: chance about e^-10)
 MIN_SHARE = 0.1  # each effect explains at least this share of the errors' power
 MAX_HARMONIC = 64  # cycles per revolution looked at
+BURST_KURTOSIS = 5.0  # Gaussian noise 3 (its spread over 250 errors 0.3; 1.8 uniform)
 
 
 class Resonance(NamedTuple):
@@ -60,6 +64,19 @@ class Harmonic(NamedTuple):
 class Lag(NamedTuple):
     spread_rad_s: float  # the fit's one-step errors
     spread_second_order_rad_s: float  # with the speed and torque one sample further back
+
+
+def bursts(errors: Array) -> float | None:
+    """The errors' kurtosis where it shows bursts (None: noise-like)."""
+    e = errors[np.isfinite(errors)]
+    if len(e) < 4 * MIN_SEGMENT:
+        return None
+    e = e - e.mean()
+    power = float(np.mean(e * e))
+    if not power > 0.0:
+        return None
+    kurtosis = float(np.mean(e**4)) / power**2
+    return kurtosis if kurtosis > BURST_KURTOSIS else None
 
 
 def residuals(f: Fit, velocity: Array, torque: Array) -> Array:
@@ -203,11 +220,18 @@ class Lacks(NamedTuple):
     resonance: Resonance | None
     harmonic: Harmonic | None
     lag: Lag | None
+    kurtosis: float | None = None  # of errors that come in bursts
 
     @property
     def dynamics(self) -> bool:
         """A resonance or a lag: the fit's (a, b, d) describe the motor only roughly."""
         return self.resonance is not None or self.lag is not None
+
+    @property
+    def not_noise(self) -> bool:
+        """The errors are more than the noise in their power or their shape: their spread
+        is no noise level (a cogging ripple is a known share, and leaves the rest)."""
+        return self.dynamics or self.kurtosis is not None
 
 
 class Coulomb(IntEnum):
@@ -233,7 +257,10 @@ def lacks(f: Fit, velocity: Array, torque: Array, sample_time_s: float) -> Lacks
         at = harmonic.cycles_per_rev * speed / (2.0 * math.pi)
         if abs(ring.frequency_hz - at) <= 0.4 * at:
             ring = None
-    return Lacks(ring, harmonic, unexplained_lag(errors, velocity, torque, f))
+    lag = unexplained_lag(errors, velocity, torque, f)
+    # (a lag or a ringing makes bursts at each torque step too: said once, as itself)
+    burst = bursts(errors) if ring is None and lag is None else None
+    return Lacks(ring, harmonic, lag, burst)
 
 
 def coulomb(f: Fit, found: Lacks) -> Coulomb:

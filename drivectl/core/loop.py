@@ -39,6 +39,10 @@ class LoopSettings:
     # at rest: no regression where the speed before and after and the reference model's are
     # all within this of zero
     rest_speed: float = 0.0
+    # Coulomb friction, in command units: the law adds it in the direction of the speed it
+    # asks for, the estimator regresses on the command less the friction against the
+    # sample's mean measured speed (each sign smoothed linearly over +-rest_speed); 0: none
+    coulomb: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.torque_limit > 0.0:
@@ -49,6 +53,8 @@ class LoopSettings:
             raise ValueError(f"input delay must be >= 0 samples, got {self.input_delay_samples!r}")
         if not self.max_command_step > 0.0:
             raise ValueError(f"command step limit must be > 0, got {self.max_command_step!r}")
+        if not 0.0 <= self.coulomb < self.torque_limit:
+            raise ValueError(f"Coulomb friction must be in [0, torque limit), got {self.coulomb!r}")
 
 
 class Mode(IntEnum):
@@ -84,6 +90,7 @@ class AdaptiveLoop:
         "_b_floor",
         "_b_m",
         "_eps",
+        "_fc",
         "_has_regressor",
         "_limit",
         "_max_step",
@@ -112,6 +119,7 @@ class AdaptiveLoop:
         self._max_step = settings.max_command_step
         self._n = settings.input_delay_samples
         self._rest = settings.rest_speed
+        self._fc = settings.coulomb
         # in BACKGROUND: a second estimator fed the same regressions (the supervisor's
         # learner while the fallback controls), and its a-priori error of the last sample
         self.shadow: Estimator | None = None
@@ -175,15 +183,20 @@ class AdaptiveLoop:
         # motor held by its stiction while the reference moves on is learnt from (the
         # model needs more torque than it thought)
         moving = rest <= 0.0 or abs(y) > rest or abs(y_prev) > rest or abs(self._y_model) > rest
+        u = self._sent[0]
+        if self._fc and finite(y):
+            # the torque that accelerated the motor: less the friction against its motion
+            # over the sample (the mean speed's sign: a breakaway's sample moved too)
+            u -= self._fc * self._sign(0.5 * (y_prev + y))
         if self._has_regressor and finite(y):
             self.psi_y = y_prev
-            self.psi_u = self._sent[0]
+            self.psi_u = u
         else:
             self.psi_y = self.psi_u = math.nan
         if self._has_regressor and finite(y) and moving:
-            self._eps, self._adapted = self.estimator.update(self._y_prev, self._sent[0], y)
+            self._eps, self._adapted = self.estimator.update(y_prev, u, y)
             if self.shadow is not None:
-                self.shadow_eps = self.shadow.update(self._y_prev, self._sent[0], y)[0]
+                self.shadow_eps = self.shadow.update(y_prev, u, y)[0]
         else:
             self._eps, self._adapted = math.nan, False
             self.shadow_eps = math.nan
@@ -198,8 +211,14 @@ class AdaptiveLoop:
         b = est.b
         d = est.d
         sent = self._sent
+        fc = self._fc
         if self._n:
-            y_pred = predict(y, a, b, d, sent[1:])
+            if fc:
+                y_pred = y
+                for u_j in sent[1:]:
+                    y_pred = a * y_pred + b * (u_j - fc * self._sign(y_pred)) + d
+            else:
+                y_pred = predict(y, a, b, d, sent[1:])
             applied = sent[1]
         else:
             y_pred = y
@@ -208,6 +227,8 @@ class AdaptiveLoop:
         b_m = self._b_m
         target = reference if reference_ahead is None else reference_ahead
         u_ce = certainty_equivalent(y_pred, target, a, b, d, a_m, b_m, self._b_floor)
+        if fc:  # the friction at the speed the law asks for
+            u_ce += fc * self._sign(a_m * y_pred + b_m * target)
         u = shape(u_ce, self._u_prev, self._limit, self._max_step)
         if not self._n:
             applied = u
@@ -222,6 +243,13 @@ class AdaptiveLoop:
             StepResult,
             (u, u_ce, applied, self._eps, self._adapted, u != u_ce, a, b, d, y_model),
         )
+
+    def _sign(self, v: float) -> float:
+        """The sign of a speed, linear within +-rest_speed (no chatter at rest)."""
+        width = self._rest
+        if width > 0.0 and -width < v < width:
+            return v / width
+        return 1.0 if v > 0.0 else -1.0 if v < 0.0 else 0.0
 
     def step(self, y: float, reference: float, reference_ahead: float | None = None) -> StepResult:
         self.observe(y)

@@ -95,3 +95,17 @@ def test_the_bounds_hold_the_fit_its_interval_and_the_motor_changed_within_the_m
     assert s.input_delay_samples == 0
     assert s.dead_zone_rad_s == pytest.approx(2.0 * best.residual_std)
     assert s.initial_spread == pytest.approx(best.half_width_95)
+
+
+def test_a_fit_without_friction_still_gets_a_box_of_some_width_in_a() -> None:
+    """A fit at a >= 1 beyond its interval (no friction seen, or a misfit: Rohrs' plant at
+    1 ms fits a = 1.0000) used to give B/J the range [0, 0] and a box of no width in a,
+    which rls refused at start-up ('initial covariance must be > 0')."""
+    from drivectl.core.identify import Fit, Identification, Ratios
+
+    best = Fit(3, 1.0001, 0.005, -5e-5, (2e-5, 3e-4, 2e-4), 0.01, 5000)
+    found = Identification(best, (best,), Ratios(-0.1, 5.0, 0.05), 0.001)
+    r = ranges(found, 5.0)
+    assert r.friction_per_inertia_1_s[1] > r.friction_per_inertia_1_s[0] >= 0.0
+    box = bounds(r, 0.001)
+    assert box.a_max - box.a_min > 1e-6

@@ -44,7 +44,7 @@ def test_the_residuals_are_the_fits_one_step_errors() -> None:
 @pytest.mark.parametrize("seed", range(5))
 def test_white_noise_shows_nothing(seed: int) -> None:
     y, u = motor(lambda k, y, u, angle: 0.0, seed)
-    assert lacks(FIT, y, u, TS) == (None, None, None)
+    assert lacks(FIT, y, u, TS) == (None, None, None, None)
 
 
 def test_a_ringing_is_a_resonance_at_its_frequency() -> None:
@@ -101,3 +101,14 @@ def test_coulomb_is_judged_only_where_the_fit_misses_no_dynamics() -> None:
     assert coulomb(fitted._replace(c=-0.015), clean) is Coulomb.NONE  # 3 standard errors
     lagging = clean._replace(lag=(0.02, 0.01))
     assert coulomb(fitted, lagging) is Coulomb.NOT_JUDGED  # type: ignore[arg-type]
+
+
+def test_errors_in_bursts_are_impacts_and_their_spread_is_no_noise_level() -> None:
+    """A jolt every 50 samples (backlash's impact at each torque reversal): the kurtosis
+    far above Gaussian noise's 3; the noise alone gives none."""
+    y, u = motor(lambda k, y, u, angle: 0.1 if k % 50 == 25 else 0.0)
+    found = lacks(fit(y, u, 0), y, u, TS)
+    assert found.kurtosis is not None and found.kurtosis > 10.0
+    assert found.not_noise and not found.dynamics
+    y, u = motor(lambda k, y, u, angle: 0.0)
+    assert not lacks(fit(y, u, 0), y, u, TS).not_noise

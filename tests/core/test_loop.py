@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -168,12 +169,16 @@ def test_delayed_regressor_pairs_y_with_the_applied_input() -> None:
     delay=st.integers(0, 3),
     limit=st.floats(0.01, 100.0),
     step_limit=st.one_of(st.just(math.inf), st.floats(1e-3, 10.0)),
+    coulomb_share=st.one_of(st.just(0.0), st.floats(0.0, 0.99)),
 )
 def test_loop_commands_are_always_finite_and_limited(
-    ys: list[float], r: float, delay: int, limit: float, step_limit: float
+    ys: list[float], r: float, delay: int, limit: float, step_limit: float, coulomb_share: float
 ) -> None:
     est = NormalizedGradient(1.5, 0.1, 0.0, BOX, DiscretePlant(0.8, 0.35, 0.0))
-    loop = AdaptiveLoop(LoopSettings(ReferenceModel(0.9, 0.1), limit, 0.05, delay, step_limit), est)
+    settings = LoopSettings(
+        ReferenceModel(0.9, 0.1), limit, 0.05, delay, step_limit, 0.05, coulomb_share * limit
+    )
+    loop = AdaptiveLoop(settings, est)
     u_prev = 0.0
     for y in ys:
         res = loop.step(y, r)
@@ -262,3 +267,54 @@ def test_at_rest_and_asked_to_be_there_is_nothing_to_learn() -> None:
     for _ in range(20):
         res = stuck.step(0.0, 6.0)  # asked for 6 rad/s, held at zero
     assert res.adapted and stuck.estimator.theta != TRUE
+
+
+def test_coulomb_friction_is_added_against_the_motion_and_taken_out_of_the_regression() -> None:
+    """control.coulomb_friction: the law's command gains +-fc in the direction of the speed
+    it asks for (linear within +-rest_speed: none at rest), and the estimator regresses on
+    the command less fc times the sign of the sample's mean measured speed."""
+    rm = ReferenceModel.from_time_constant(0.20, 0.02)
+    fc = 0.3
+
+    class Seen(NormalizedGradient):
+        inputs: ClassVar[list[float]] = []
+
+        def update(self, y: float, u: float, y_next: float) -> tuple[float, bool]:
+            self.inputs.append(u)
+            return super().update(y, u, y_next)
+
+    def pair() -> tuple[AdaptiveLoop, AdaptiveLoop]:
+        made = []
+        for c in (0.0, fc):
+            est = Seen(0.55, 1.0, 0.0, BOX, TRUE)
+            est.frozen = True  # (the same estimates in both: the commands compare)
+            made.append(
+                AdaptiveLoop(LoopSettings(rm, 5.0, BOX.b_min, rest_speed=0.05, coulomb=c), est)
+            )
+        return made[0], made[1]
+
+    plain, comp = pair()
+    for y, r, extra in ((2.0, 5.0, fc), (-2.0, -5.0, -fc), (0.0, 0.0, 0.0)):
+        assert comp.step(y, r).command == pytest.approx(plain.step(y, r).command + extra)
+    plain, comp = pair()
+    a_m, b_m = rm
+    y_wanted = a_m * 0.0 + b_m * 0.2  # within rest_speed: a share of fc
+    assert comp.step(0.0, 0.2).command == pytest.approx(
+        plain.step(0.0, 0.2).command + fc * y_wanted / 0.05
+    )
+    # the regression: the command less the friction at the mean speed of the sample
+    loop = pair()[1]
+    Seen.inputs = []
+    loop.estimator.frozen = False
+    first = loop.step(1.0, 2.0)
+    loop.step(3.0, 2.0)
+    assert Seen.inputs == [pytest.approx(first.command - fc)]
+    second = loop.step(-1.0, -2.0)  # (the regression of 3 -> -1: mean +1, against +)
+    loop.step(-1.02, -2.0)  # mean speed -1.01: against the negative direction
+    assert Seen.inputs[2] == pytest.approx(second.command + fc)
+
+
+def test_a_coulomb_friction_beyond_the_torque_limit_is_refused() -> None:
+    rm = ReferenceModel(0.9, 0.1)
+    with pytest.raises(ValueError, match="Coulomb friction"):
+        LoopSettings(rm, 1.0, 0.05, coulomb=1.0)
