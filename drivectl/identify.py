@@ -72,6 +72,27 @@ class Report(NamedTuple):
     warnings: tuple[str, ...] = ()  # why the fit may not be the motor's (empty: none seen)
     lacks: Lacks = Lacks(None, None, None)  # what the residuals show the model lacks
     coulomb: Coulomb = Coulomb.NOT_FITTED
+    announced_delay: int | None = None  # the drive's own input delay, if it said
+
+    @property
+    def delay_disagrees(self) -> bool:
+        """The data chose another delay than the drive announces (the daemon would hold
+        FALLBACK on it: ``safety.delay_mismatch``)."""
+        n = self.announced_delay
+        return n is not None and n != self.found.best.delay_samples
+
+    @property
+    def lag_in_the_drive(self) -> bool:
+        """The disagreement is a lag the drive does not count (its torque loop's): the
+        data's longer delay explains the motor, nothing else is missing; the snippet then
+        relaxes the daemon's check to a warning."""
+        n = self.announced_delay
+        return (
+            self.delay_disagrees
+            and n is not None
+            and self.found.best.delay_samples > n
+            and not self.lacks.dynamics
+        )
 
 
 def settings(drive: DriveConfig, options: Options) -> ExcitationSettings:
@@ -264,7 +285,25 @@ def analyse(outcome: Outcome, drive: DriveConfig, steps: tuple[Step, ...]) -> Re
     )
     warnings = doubts(exc, found, drive.control.torque_limit) + lacking(missing, verdict)
     partial = outcome.stopped is not None
-    return Report(found, suggestion, found.best.samples, partial, warnings, missing, verdict)
+    report = Report(
+        found,
+        suggestion,
+        found.best.samples,
+        partial,
+        warnings,
+        missing,
+        verdict,
+        exc.announced_delay,
+    )
+    if report.delay_disagrees and not report.lag_in_the_drive:
+        said = (
+            f"the data chose input delay {found.best.delay_samples} but the drive announces "
+            f"{exc.announced_delay}: with the snippet's the daemon holds FALLBACK "
+            "(safety.delay_mismatch); the fit misses dynamics (the other warnings), so "
+            "neither delay is the motor's whole story"
+        )
+        report = report._replace(warnings=(*warnings, said))
+    return report
 
 
 def lacking(found: Lacks, verdict: Coulomb) -> tuple[str, ...]:

@@ -156,6 +156,13 @@ def snippet_text(report: Report, source: str, axis: str | None, time_constant_s:
             f"  coulomb_friction: {s.coulomb_friction:.4g}   # command units: the fit's Coulomb "
             "friction; the law adds it against the motion it asks for"
         )
+    if report.lag_in_the_drive:
+        out += [
+            "safety:",
+            f"  delay_mismatch: warn   # the data's delay {s.input_delay_samples} is the drive's "
+            f"announced {report.announced_delay} and a lag in its torque loop: with fallback "
+            "the daemon would hold FALLBACK",
+        ]
     return "\n".join(out) + "\n"
 
 

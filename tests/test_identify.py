@@ -414,3 +414,29 @@ def test_delays_the_data_do_not_tell_apart_are_a_doubt() -> None:
     assert said((0.010, 0.0115, 0.02, 0.03))
     assert not said((0.010, 0.0125, 0.02, 0.03))
     assert not doubts(exc, fits((0.010, 0.0125, 0.02, 0.03)), 5.0)  # (the speed held)
+
+
+def test_a_lag_the_drive_does_not_count_relaxes_the_delay_check_where_nothing_else_lacks() -> None:
+    """The 3 ms torque lag at 1 ms: the data choose two samples of delay, the emulated drive
+    announces none; the lag is its torque loop's and the model fits with it, so the snippet
+    sets safety.delay_mismatch: warn (else the daemon holds FALLBACK for the run: 0.62
+    rad/s RMS, 0.0175 with it). The unmodelled dynamics at 10 ms: the data choose three,
+    the fit misses dynamics, and it is a warning, the check as it is."""
+    drive = config_at(0.001)
+    lag = at(load_scenario(REAL / "torque-lag-3ms.yaml"), 0.001)
+    report = analyse(
+        run_sim(first_segment(lag), drive, Options()), drive, steps_for(drive, Options(), lag)
+    )
+    assert report.announced_delay == 0 and report.found.best.delay_samples == 2
+    assert report.lag_in_the_drive
+    keys = yaml.safe_load(snippet_text(report, "drive.yaml", None, 0.2))
+    assert keys["safety"] == {"delay_mismatch": "warn"}
+    assert not any("the drive announces" in w for w in report.warnings)
+    drive = config_at(0.01)
+    rohrs = at(load_scenario(REAL / "rohrs-lesson.yaml"), 0.01)
+    report = analyse(
+        run_sim(first_segment(rohrs), drive, Options()), drive, steps_for(drive, Options(), rohrs)
+    )
+    assert report.delay_disagrees and not report.lag_in_the_drive
+    assert "safety" not in yaml.safe_load(snippet_text(report, "drive.yaml", None, 0.2))
+    assert any("but the drive announces 0" in w for w in report.warnings)

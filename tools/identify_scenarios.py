@@ -17,6 +17,7 @@ import numpy as np
 
 from drivectl.config import DriveConfig, RlsConfig, Scenario, load_config, load_scenarios
 from drivectl.config.model import at_sample_time
+from drivectl.config.service import DelayMismatch
 from drivectl.core.zoh import discretize
 from drivectl.identify import Options, analyse, run_sim, settings, steps_for
 from drivectl.sim import simulate
@@ -63,12 +64,13 @@ def truth(scenario: Scenario) -> tuple[float, float, float]:
 
 
 def with_suggestion(drive: DriveConfig, scenario: Scenario) -> DriveConfig:
-    """The config with identify's estimator keys, delay and Coulomb friction (its reference
-    model kept); also tools/robustness.py's --commission."""
+    """The config with identify's estimator keys, delay, Coulomb friction and delay check
+    (its reference model kept); also tools/robustness.py's --commission."""
     options = Options()
-    s = analyse(
+    report = analyse(
         run_sim(first_segment(scenario), drive, options), drive, steps_for(drive, options, scenario)
-    ).suggestion
+    )
+    s = report.suggestion
     assert isinstance(drive.estimator, RlsConfig)  # (the shipped configs' kind)
     est = dataclasses.replace(
         drive.estimator,
@@ -83,7 +85,11 @@ def with_suggestion(drive: DriveConfig, scenario: Scenario) -> DriveConfig:
         input_delay_samples=s.input_delay_samples,
         coulomb_friction=s.coulomb_friction,
     )
-    return dataclasses.replace(drive, estimator=est, control=control)
+    service = drive.service
+    if report.lag_in_the_drive:  # (the snippet's safety.delay_mismatch: warn)
+        safety = dataclasses.replace(service.safety, delay_mismatch=DelayMismatch.WARN)
+        service = dataclasses.replace(service, safety=safety)
+    return dataclasses.replace(drive, estimator=est, control=control, service=service)
 
 
 def tracking(scenario: Scenario, drive: DriveConfig, seeds: list[int]) -> float:

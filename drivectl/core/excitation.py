@@ -96,6 +96,7 @@ class Excitation:
         "_reversal",
         "_reverse_at",
         "_settle",
+        "announced_delay",
         "guarded",
         "lost",
         "seen",
@@ -127,6 +128,7 @@ class Excitation:
         self.guarded = 0  # samples the guard turned the level
         self.started = False  # the axis ran (ADAPTIVE or FALLBACK) at some sample
         self.stopped_in: State | None = None  # where the supervisor took it before the end
+        self.announced_delay: int | None = None  # the drive's own word on its input delay
         self._done = False
         self._blank_until = -1
 
@@ -183,6 +185,10 @@ class Excitation:
             self._blank_until = j + MAX_DELAY_SAMPLES
         self.velocity[j] = math.nan if j <= self._blank_until else y
         self.torque[j] = u
+
+    def announced(self, input_delay_samples: int) -> None:
+        """The drive announced its input delay (drivectl's protocol does)."""
+        self.announced_delay = input_delay_samples
 
     @property
     def complete(self) -> bool:

@@ -99,6 +99,10 @@ class Experiment(Protocol):
 
     def sent(self, k: int, y: float, u: float, state: State, lost: int) -> None: ...
 
+    def announced(self, input_delay_samples: int) -> None:
+        """The drive announced its input delay (its first feedback frame)."""
+        ...
+
 
 class Handled(NamedTuple):
     """What one call did: the frames to send now (in order), the sample it made (a feedback
@@ -416,6 +420,8 @@ class Controller:
                 f"input delay {timing.input_delay_samples}",
             )
         )
+        if mode != "unknown" and self._experiment is not None:
+            self._experiment.announced(timing.input_delay_samples)
         if mode != "unknown" and timing.input_delay_samples != n:
             hold = self.drive.service.safety.delay_mismatch == "fallback"
             self._notes.append(

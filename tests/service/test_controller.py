@@ -337,6 +337,7 @@ class Scripted:
         self.commands = commands
         self.until = until
         self.record: list[tuple[int, float, State]] = []
+        self.delay: int | None = None  # what the drive announced
 
     @property
     def finished(self) -> bool:
@@ -347,6 +348,9 @@ class Scripted:
 
     def sent(self, k: int, y: float, u: float, state: State, lost: int) -> None:
         self.record.append((k, u, state))
+
+    def announced(self, input_delay_samples: int) -> None:
+        self.delay = input_delay_samples
 
 
 def test_an_experiment_chooses_the_command_while_the_axis_runs() -> None:
@@ -360,6 +364,13 @@ def test_an_experiment_chooses_the_command_while_the_axis_runs() -> None:
     assert [u for _, u, _ in exp.record] == pytest.approx(torques, abs=1e-6)
     # the loop and the supervisor know what went out (the regressor, a later stop ramp)
     assert w.ctl.loop.last_command == pytest.approx(0.25)
+
+
+def test_an_experiment_hears_the_delay_the_drive_announces() -> None:
+    exp = Scripted({})
+    w = Wire(experiment=exp)
+    w.feed(1.0, t=0.0, delay=2)
+    assert exp.delay == 2
 
 
 def test_an_experiments_command_obeys_the_rate_limit() -> None:
