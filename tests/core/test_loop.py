@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
-from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -272,25 +271,18 @@ def test_at_rest_and_asked_to_be_there_is_nothing_to_learn() -> None:
 def test_coulomb_friction_is_added_against_the_motion_and_taken_out_of_the_regression() -> None:
     """control.coulomb_friction: the law's command gains +-fc in the direction of the speed
     it asks for (linear within +-rest_speed: none at rest), and the estimator regresses on
-    the command less fc times the sign of the sample's mean measured speed."""
+    the command less fc times the sign of the sample's mean measured speed (``psi_u``, the
+    regressor it met; its prediction error says the same)."""
     rm = ReferenceModel.from_time_constant(0.20, 0.02)
     fc = 0.3
-
-    class Seen(NormalizedGradient):
-        inputs: ClassVar[list[float]] = []
-
-        def update(self, y: float, u: float, y_next: float) -> tuple[float, bool]:
-            self.inputs.append(u)
-            return super().update(y, u, y_next)
 
     def pair() -> tuple[AdaptiveLoop, AdaptiveLoop]:
         made = []
         for c in (0.0, fc):
-            est = Seen(0.55, 1.0, 0.0, BOX, TRUE)
+            est = NormalizedGradient(0.55, 1.0, 0.0, BOX, TRUE)
             est.frozen = True  # (the same estimates in both: the commands compare)
-            made.append(
-                AdaptiveLoop(LoopSettings(rm, 5.0, BOX.b_min, rest_speed=0.05, coulomb=c), est)
-            )
+            settings = LoopSettings(rm, 5.0, BOX.b_min, rest_speed=0.05, coulomb=c)
+            made.append(AdaptiveLoop(settings, est))
         return made[0], made[1]
 
     plain, comp = pair()
@@ -304,14 +296,15 @@ def test_coulomb_friction_is_added_against_the_motion_and_taken_out_of_the_regre
     )
     # the regression: the command less the friction at the mean speed of the sample
     loop = pair()[1]
-    Seen.inputs = []
-    loop.estimator.frozen = False
+    a, b, d = TRUE
     first = loop.step(1.0, 2.0)
-    loop.step(3.0, 2.0)
-    assert Seen.inputs == [pytest.approx(first.command - fc)]
-    second = loop.step(-1.0, -2.0)  # (the regression of 3 -> -1: mean +1, against +)
-    loop.step(-1.02, -2.0)  # mean speed -1.01: against the negative direction
-    assert Seen.inputs[2] == pytest.approx(second.command + fc)
+    after = loop.step(3.0, 2.0)
+    assert loop.psi_u == pytest.approx(first.command - fc)
+    assert after.prediction_error == pytest.approx(3.0 - (a * 1.0 + b * (first.command - fc) + d))
+    second = loop.step(-1.0, -2.0)  # (3 -> -1: mean speed +1, against the positive way)
+    assert loop.psi_u == pytest.approx(after.command - fc)
+    loop.step(-1.02, -2.0)  # mean speed -1.01: against the negative way
+    assert loop.psi_u == pytest.approx(second.command + fc)
 
 
 def test_a_coulomb_friction_beyond_the_torque_limit_is_refused() -> None:
