@@ -87,12 +87,7 @@ class Report(NamedTuple):
         data's longer delay explains the motor, nothing else is missing; the snippet then
         relaxes the daemon's check to a warning."""
         n = self.announced_delay
-        return (
-            self.delay_disagrees
-            and n is not None
-            and self.found.best.delay_samples > n
-            and not self.lacks.dynamics
-        )
+        return n is not None and self.found.best.delay_samples > n and not self.lacks.dynamics
 
 
 def settings(drive: DriveConfig, options: Options) -> ExcitationSettings:

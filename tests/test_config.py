@@ -532,9 +532,9 @@ def test_the_block_models_spread_follows_the_motor() -> None:
     b_moved = to_block(DiscretePlant(theta.a, theta.b + spread.b, theta.d), 6)
     assert six.b >= abs(b_moved.b - base.b) > 5 * spread.b  # a block holds about 6 samples
     assert all(s > 0.0 for s in six)
-    # a spread of a below the float resolution of a^6 (identify's floor, 1e-12) moves
-    # nothing: the block's spread stays positive, rls's covariance with it
-    assert all(s > 0.0 for s in block_spread(theta, DiscretePlant(1e-12, 1e-4, 1e-5), 6))
+    # a spread of a below the float resolution of a (a + 1e-20 == a) moves nothing: the
+    # block's spread stays positive, and rls's covariance with it
+    assert all(s > 0.0 for s in block_spread(theta, DiscretePlant(1e-20, 1e-4, 1e-5), 6))
 
 
 def test_every_key_of_a_real_motor_reaches_the_scenario(tmp_path: Path) -> None:

@@ -30,6 +30,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 from drivectl.core.identify import Identification
+from drivectl.core.law import friction_sign
 from drivectl.core.reference import ReferenceProfile
 from drivectl.core.zoh import DiscretePlant, ParameterBox, box_from_physical_ranges
 
@@ -140,10 +141,10 @@ def fastest_time_constant(
     room = headroom * torque_limit * b
     share = 1.0  # 1 - a_m: the model's share of the step per sample
     for w0, w1 in steps:
-        hold = (1.0 - a) * w1 - d0 - coulomb * _sign(w1)
+        hold = (1.0 - a) * w1 - d0 - coulomb * friction_sign(w1)
         if abs(hold) > room:
             return None
-        lean = (1.0 - a) * w0 - d0 - coulomb * _sign(w0)
+        lean = (1.0 - a) * w0 - d0 - coulomb * friction_sign(w0)
         jump = w1 - w0
         free = room - lean if jump > 0.0 else room + lean
         share = min(share, free / abs(jump))
@@ -186,7 +187,3 @@ def suggest(
         ts,
         best.coulomb_torque if compensate else 0.0,
     )
-
-
-def _sign(w: float) -> float:
-    return 1.0 if w > 0.0 else -1.0 if w < 0.0 else 0.0

@@ -1,7 +1,7 @@
 """What a fit's residuals say the first-order model lacks, pure: identify's warnings.
 
 The fit (``core.identify``) leaves one-step prediction errors that are the noise alone
-when the motor is the model.  Three things real mechanisms add show up in them:
+when the motor is the model.  Four things real mechanisms add show up in them:
 
 - a resonance (a compliant coupling, a belt, a load on a shaft): the errors ring, a peak
   in their spectrum (Welch's average of Hann-windowed periodograms, Welch 1967) far above
@@ -58,7 +58,7 @@ class Harmonic(NamedTuple):
     cycles_per_rev: int
     amplitude_rad_s: float  # of the errors' ripple at that harmonic
     share: float
-    z2: float = 0.0
+    frequency_hz: float  # in time, at the run's typical speed
 
 
 class Lag(NamedTuple):
@@ -151,16 +151,16 @@ def shaft_harmonic(errors: Array, velocity: Array, f: Fit, sample_time_s: float)
         return None
     # at a near constant speed a ringing in time also follows the angle: the shaft's, only
     # if no frequency near the harmonic's explains more
-    typical = float(np.median(np.abs(speed[ok]))) * cycles / (2.0 * math.pi)
+    at = float(np.median(np.abs(speed[ok]))) * cycles / (2.0 * math.pi)
     longest = max(b - a for a, b in stretches) * sample_time_s
-    grid = np.arange(0.6 * typical, 1.4 * typical, 0.25 / longest)
+    grid = np.arange(0.6 * at, 1.4 * at, 0.25 / longest)
     in_time = max(
         (_projection(parts, [2.0 * math.pi * f * t for t in times], sigma2)[0] for f in grid),
         default=0.0,
     )
     if in_time >= z2:
         return None
-    return Harmonic(cycles, amplitude, share, z2)
+    return Harmonic(cycles, amplitude, share, at)
 
 
 def _integral(w: Array, sample_time_s: float) -> Array:
@@ -246,15 +246,13 @@ COULOMB_Z = 4.0  # present when beyond this many standard errors (about 2 half-w
 
 
 def lacks(f: Fit, velocity: Array, torque: Array, sample_time_s: float) -> Lacks:
-    """The three tests on the fit's errors; a spectral peak a shaft harmonic explains is
+    """The four tests on the fit's errors; a spectral peak a shaft harmonic explains is
     the harmonic's (at a near constant speed cogging rings in time too)."""
     errors = residuals(f, velocity, torque)
     harmonic = shaft_harmonic(errors, velocity, f, sample_time_s)
     ring = resonance(errors, sample_time_s)
     if ring is not None and harmonic is not None:
-        y = np.asarray(velocity, dtype=float)
-        speed = float(np.nanmedian(np.abs(y)))
-        at = harmonic.cycles_per_rev * speed / (2.0 * math.pi)
+        at = harmonic.frequency_hz
         if abs(ring.frequency_hz - at) <= 0.4 * at:
             ring = None
     lag = unexplained_lag(errors, velocity, torque, f)

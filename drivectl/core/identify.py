@@ -21,6 +21,8 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from drivectl.core.law import friction_sign
+
 Samples = Sequence[float] | npt.NDArray[np.float64]
 
 MAX_DELAY_SAMPLES = 3
@@ -148,5 +150,5 @@ def free_run(f: Fit, torque: Samples, y0: float) -> np.ndarray:
     coulomb = f.c if math.isfinite(f.c) else 0.0
     for k in range(len(u) - 1):
         applied = u[k - n] if k >= n and math.isfinite(u[k - n]) else 0.0
-        y[k + 1] = f.a * y[k] + f.b * applied + f.d + coulomb * math.copysign(1.0, y[k])
+        y[k + 1] = f.a * y[k] + f.b * applied + f.d + coulomb * friction_sign(y[k])
     return y

@@ -20,11 +20,32 @@ from collections.abc import Iterable
 from drivectl.fast import finite
 
 
-def predict(y: float, a: float, b: float, d: float, pending: Iterable[float]) -> float:
-    """Run the estimated model forward over the commands already sent, oldest first."""
+def predict(
+    y: float,
+    a: float,
+    b: float,
+    d: float,
+    pending: Iterable[float],
+    coulomb: float = 0.0,
+    width: float = 0.0,
+) -> float:
+    """Run the estimated model forward over the commands already sent, oldest first; with
+    ``coulomb`` (command units) each less the friction at the predicted speed."""
+    if coulomb:
+        for u in pending:
+            y = a * y + b * (u - coulomb * friction_sign(y, width)) + d
+        return y
     for u in pending:
         y = a * y + b * u + d
     return y
+
+
+def friction_sign(v: float, width: float = 0.0) -> float:
+    """The sign of a speed for Coulomb friction: linear within +-``width`` (no chatter at
+    rest), 0 at standstill."""
+    if width > 0.0 and -width < v < width:
+        return v / width
+    return 1.0 if v > 0.0 else -1.0 if v < 0.0 else 0.0
 
 
 def certainty_equivalent(

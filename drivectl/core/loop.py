@@ -22,7 +22,7 @@ from enum import IntEnum
 from typing import NamedTuple
 
 from drivectl.core.estimators import Estimator
-from drivectl.core.law import certainty_equivalent, predict, shape
+from drivectl.core.law import certainty_equivalent, friction_sign, predict, shape
 from drivectl.core.reference_model import ReferenceModel
 from drivectl.fast import finite, new_record
 
@@ -187,7 +187,7 @@ class AdaptiveLoop:
         if self._fc and finite(y):
             # the torque that accelerated the motor: less the friction against its motion
             # over the sample (the mean speed's sign: a breakaway's sample moved too)
-            u -= self._fc * self._sign(0.5 * (y_prev + y))
+            u -= self._fc * friction_sign(0.5 * (y_prev + y), rest)
         if self._has_regressor and finite(y):
             self.psi_y = y_prev
             self.psi_u = u
@@ -213,12 +213,7 @@ class AdaptiveLoop:
         sent = self._sent
         fc = self._fc
         if self._n:
-            if fc:
-                y_pred = y
-                for u_j in sent[1:]:
-                    y_pred = a * y_pred + b * (u_j - fc * self._sign(y_pred)) + d
-            else:
-                y_pred = predict(y, a, b, d, sent[1:])
+            y_pred = predict(y, a, b, d, sent[1:], fc, self._rest)
             applied = sent[1]
         else:
             y_pred = y
@@ -228,7 +223,7 @@ class AdaptiveLoop:
         target = reference if reference_ahead is None else reference_ahead
         u_ce = certainty_equivalent(y_pred, target, a, b, d, a_m, b_m, self._b_floor)
         if fc:  # the friction at the speed the law asks for
-            u_ce += fc * self._sign(a_m * y_pred + b_m * target)
+            u_ce += fc * friction_sign(a_m * y_pred + b_m * target, self._rest)
         u = shape(u_ce, self._u_prev, self._limit, self._max_step)
         if not self._n:
             applied = u
@@ -243,13 +238,6 @@ class AdaptiveLoop:
             StepResult,
             (u, u_ce, applied, self._eps, self._adapted, u != u_ce, a, b, d, y_model),
         )
-
-    def _sign(self, v: float) -> float:
-        """The sign of a speed, linear within +-rest_speed (no chatter at rest)."""
-        width = self._rest
-        if width > 0.0 and -width < v < width:
-            return v / width
-        return 1.0 if v > 0.0 else -1.0 if v < 0.0 else 0.0
 
     def step(self, y: float, reference: float, reference_ahead: float | None = None) -> StepResult:
         self.observe(y)

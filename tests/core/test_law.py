@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from drivectl.core.law import certainty_equivalent, predict, shape
+from drivectl.core.law import certainty_equivalent, friction_sign, predict, shape
 
 any_float = st.floats(allow_nan=True, allow_infinity=True)
 
@@ -35,6 +35,17 @@ def test_predict_runs_the_model_over_pending_commands() -> None:
     assert predict(1.0, 0.5, 2.0, 0.1, []) == 1.0
     assert predict(1.0, 0.5, 2.0, 0.1, [3.0]) == pytest.approx(0.5 + 6.0 + 0.1)
     assert predict(1.0, 0.5, 2.0, 0.1, [3.0, -1.0]) == pytest.approx(0.5 * 6.6 - 2.0 + 0.1)
+
+
+def test_predict_with_coulomb_friction_takes_it_out_at_each_predicted_speed() -> None:
+    # 1.0 -> 0.5 + 2 (3 - 0.2) + 0.1 = 6.2; then at 6.2 the friction is against + again
+    first = 0.5 * 1.0 + 2.0 * (3.0 - 0.2) + 0.1
+    assert predict(1.0, 0.5, 2.0, 0.1, [3.0], 0.2, 0.05) == pytest.approx(first)
+    second = 0.5 * first + 2.0 * (-4.0 - 0.2) + 0.1
+    assert predict(1.0, 0.5, 2.0, 0.1, [3.0, -4.0], 0.2, 0.05) == pytest.approx(second)
+    # within +-width of zero a share of it, none at standstill
+    assert friction_sign(0.01, 0.05) == pytest.approx(0.2)
+    assert friction_sign(0.0, 0.05) == 0.0 and friction_sign(-3.0) == -1.0
 
 
 def test_shape_rate_limits_then_saturates() -> None:
