@@ -4,6 +4,10 @@ against the shipped config (the median RMS over eight seeds: at 1 ms a rare tran
 rls's, in either config, makes a mean of a few seeds chance). Prints a Markdown table.
 
     .venv/bin/python tools/identify_scenarios.py [--seeds 10]
+    .venv/bin/python tools/identify_scenarios.py --real
+
+``--real``: what identify says of each robustness-suite motor (``config/scenarios/real/``,
+and the lesson's) at 20, 10 and 1 ms: the Coulomb friction and what the model lacks.
 """
 
 from __future__ import annotations
@@ -15,7 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from drivectl.config import DriveConfig, RlsConfig, Scenario, load_config, load_scenarios
+from drivectl.config import (
+    DriveConfig,
+    RlsConfig,
+    Scenario,
+    load_config,
+    load_scenario,
+    load_scenarios,
+)
 from drivectl.config.model import at_sample_time
 from drivectl.config.service import DelayMismatch
 from drivectl.core.zoh import discretize
@@ -23,6 +34,7 @@ from drivectl.identify import Options, analyse, run_sim, settings, steps_for
 from drivectl.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
+REAL = ROOT / "config/scenarios/real"
 AXES = {
     "two-axes.yaml": "config/two-axes.yaml",
     "odrive-two-axes.yaml": "config/odrive-two-axes.yaml",
@@ -98,10 +110,42 @@ def tracking(scenario: Scenario, drive: DriveConfig, seeds: list[int]) -> float:
     )
 
 
+def real_motors() -> None:
+    """The --real table (README, "What the model lacks")."""
+    from robustness import at, config_at  # (tools/robustness.py: the suite's own resampling)
+
+    paths = [ROOT / "config/scenarios/lesson.yaml", *sorted(REAL.glob("*.yaml"))]
+    print("| motor | Ts | Coulomb friction | what the model lacks |")
+    print("|---|---|---|---|")
+    for ts in (0.02, 0.01, 0.001):
+        drive = config_at(ts)
+        for path in paths:
+            scenario = at(load_scenario(path), ts)
+            options = Options()
+            outcome = run_sim(first_segment(scenario), drive, options)
+            report = analyse(outcome, drive, steps_for(drive, options, scenario))
+            found = report.lacks
+            said = [
+                f"rings at {found.resonance.frequency_hz:.2g} Hz" if found.resonance else "",
+                f"cogging, {found.harmonic.cycles_per_rev}" if found.harmonic else "",
+                "lag" if found.lag else "",
+                f"bursts (kurtosis {found.kurtosis:.2g})" if found.kurtosis else "",
+            ]
+            fc = report.found.best.coulomb_torque
+            print(
+                f"| {path.stem} | {ts * 1e3:g} ms | {report.coulomb.name.lower()} {fc:.3f} "
+                f"| {', '.join(s for s in said if s) or '(none)'} |"
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--real", action="store_true", help="the robustness motors (doc)")
     args = parser.parse_args()
+    if args.real:
+        real_motors()
+        return
     files = sorted(glob.glob(str(ROOT / "config/scenarios/*.yaml")))
     files += sorted(glob.glob(str(ROOT / "config/scenarios/axes/*.yaml")))
     print(
